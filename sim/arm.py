@@ -87,7 +87,7 @@ class ArmMagnet:
             type(q) is np.ndarray
             and q.shape == (N_JOINTS,)
             and q.dtype == np.float64
-            and math.isfinite(float(q.sum()))
+            and math.isfinite(q.dot(q))  # finite entries (an overflow takes the full check)
         ):
             return q
         try:
@@ -131,15 +131,21 @@ class ArmMagnet:
         jac = pin.computeFrameJacobian(
             self.model, self.data, q, self.magnet_frame_id, pin.LOCAL_WORLD_ALIGNED
         )
-        oMf = self.data.oMf[self.magnet_frame_id]
-        rot = oMf.rotation.copy()
-        m = rot[:, 2].copy()
-        out = np.empty((6, N_JOINTS))
-        out[:3] = jac[:3]
-        # ω × m̂ = S(m̂)ᵀ ω, as a matrix product: np.cross costs ~20 µs on small arrays.
-        m0, m1, m2 = m.tolist()
-        out[3:] = np.array([[0.0, m2, -m1], [-m2, 0.0, m0], [m1, -m0, 0.0]]) @ jac[3:]
-        return MagnetPose(oMf.translation.copy(), m, rot), out
+        # A fresh 4×4 array: its views do not alias pinocchio's workspace.
+        pose = self.data.oMf[self.magnet_frame_id].homogeneous
+        m0, m1, m2 = pose[:3, 2].tolist()
+        # blkdiag(I, S(m̂)ᵀ) as one 6×6 product: ω × m̂ = S(m̂)ᵀ ω (np.cross costs ~20 µs here).
+        lift = np.array(
+            [
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+                [0.0, 0.0, 0.0, 0.0, m2, -m1],
+                [0.0, 0.0, 0.0, -m2, 0.0, m0],
+                [0.0, 0.0, 0.0, m1, -m0, 0.0],
+            ]
+        )
+        return MagnetPose(pose[:3, 3], pose[:3, 2], pose[:3, :3]), lift @ jac
 
     def actuator_jacobian(self, q: np.ndarray) -> np.ndarray:
         """J_A (eq. 3) alone; see :meth:`pose_and_actuator_jacobian`."""

@@ -72,9 +72,6 @@ class StepSolution:
     Attributes:
         v: The step v = W δq, shape (n,); ‖v‖ ≤ r up to one rounding (≤ r (1 + 1e-15)).
         status: The branch taken (see :class:`StepStatus`).
-        equality_residual: ‖B v − c‖; at rounding level unless the status is INFEASIBLE_BALL
-            or RANK_DEFICIENT.
-        cost: ‖A v − b‖², the heading cost (23) of the returned step.
         multiplier: μ ≥ 0, the Lagrange multiplier of ‖v‖² ≤ r² for the cost (23), so that
             (NᵀAᵀAN + μI) k = NᵀAᵀ(b − AB⁺c). Zero unless the status is TRUST_REGION; +inf in
             the degenerate TRUST_REGION case ρ = 0 exactly (‖B⁺c‖ = r: no finite μ exists).
@@ -85,15 +82,31 @@ class StepSolution:
             False when the free minimum itself is not zero (AN rank deficient, as at a wrist
             singularity): ``cost`` tells the heading error that remains.
         b_singular_values: Singular values of B, descending; their product is w of eq. (34).
+        problem: (A, B, b, c) as solved, for the residuals.
+
+    The residuals are computed on first use (the controller measures its own, after limits):
+
+    * ``equality_residual``: ‖B v − c‖; at rounding level unless the status is
+      INFEASIBLE_BALL or RANK_DEFICIENT.
+    * ``cost``: ‖A v − b‖², the heading cost (23) of the step.
     """
 
     v: np.ndarray
     status: StepStatus
-    equality_residual: float
-    cost: float
     multiplier: float
     heading_sacrificed: bool
     b_singular_values: np.ndarray
+    problem: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+    @property
+    def equality_residual(self) -> float:
+        _, B, _, c = self.problem
+        return math.hypot(*(B @ self.v - c).tolist())
+
+    @property
+    def cost(self) -> float:
+        A, _, b, _ = self.problem
+        return math.hypot(*(A @ self.v - b).tolist()) ** 2
 
 
 def singularity_metric(B: object) -> float:
@@ -159,7 +172,30 @@ def solve_step(
         raise OutOfRangeError("rank_rtol", rank_rtol, "a finite number ≥ 0")
     if not 0.0 <= rank_atol < math.inf:
         raise OutOfRangeError("rank_atol", rank_atol, "a finite number ≥ 0")
+    return solve_step_unchecked(A, B, b, c, r, rank_rtol=rank_rtol, rank_atol=rank_atol)
 
+
+def solve_step_unchecked(
+    A: np.ndarray,
+    B: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    r: float,
+    *,
+    rank_rtol: float = RANK_RTOL,
+    rank_atol: float = 0.0,
+) -> StepSolution:
+    """:func:`solve_step` without its input checks, for callers that build the problem.
+
+    A (m, n) and B (p, n) must be finite float64 arrays with n ≥ p + 1, b (m,) and c (p,)
+    finite float64 vectors, r > 0 and the tolerances finite and ≥ 0. The controller's inputs
+    are products of checked Jacobians; the checks would cost it ~5 µs a tick.
+
+    Raises:
+        NonFiniteError: an overflow on the way (A·N, or the step).
+    """
+    m, n = A.shape
+    p = B.shape[0]
     # One full SVD B = U S Vᵀ yields B⁺ (from the first p rows of Vᵀ), the orthonormal
     # null-space basis N (its last n − p rows) and the singular values for the rank test.
     U, s, Vt = _svd(B)
@@ -199,8 +235,9 @@ def solve_step(
     if math.hypot(*y_free) ** 2 <= rho_sq:
         y, mu, status = y_free, 0.0, StepStatus.UNCONSTRAINED
     else:
-        # (30) is active. The Hessian is PSD and g lies in its range, so μ ≥ 0 on the boundary.
-        y, mu = _sphere(lam, g, math.sqrt(rho_sq), 0.0)
+        # (30) is active. The Hessian is PSD and g lies in its range, so μ ≥ 0 on the boundary;
+        # the hard case needs ‖k*‖ ≤ ρ, just ruled out, so its test is skipped.
+        y, mu = _sphere(lam, g, math.sqrt(rho_sq), 0.0, hard_case=False)
         status = StepStatus.TRUST_REGION
     # (26) in B's right-singular basis V = (Vᵀ)ᵀ: v = V [z; k] with k = Q y.
     # Speed: list concatenation and np.dot on lists avoid np.concatenate and array builds.
@@ -250,12 +287,16 @@ def minimize_on_sphere(
     return _sphere(lam, g, float(rho), float(mu_floor))
 
 
-def _sphere(lam: list[float], g: list[float], rho: float, mu_floor: float):
-    """:func:`minimize_on_sphere` without the input checks (the hot path of solve_step)."""
+def _sphere(lam: list[float], g: list[float], rho: float, mu_floor: float, hard_case=True):
+    """:func:`minimize_on_sphere` without the input checks (the hot path of solve_step).
+
+    ``hard_case=False`` skips the hard-case test, for callers that have ruled it out.
+    """
     if rho == 0.0:
         return [0.0] * len(lam), math.inf
     lam_min = min(lam)
-    if -lam_min >= mu_floor:  # μ = −λ_min is admissible, so the hard case may be the answer
+    # μ = −λ_min is admissible, so the hard case may be the answer.
+    if hard_case and -lam_min >= mu_floor:
         y = _hard_case(lam, g, rho, lam_min)
         if y is not None:
             return y, -lam_min
@@ -263,29 +304,38 @@ def _sphere(lam: list[float], g: list[float], rho: float, mu_floor: float):
     terms = [(li, gi * gi) for li, gi in zip(lam, g, strict=True) if gi != 0.0]
     if not terms:  # g = 0 and mu_floor rules out the hard case: the interior y = 0
         return [0.0] * len(lam), mu_floor
-    lo = max(mu_floor, -lam_min, *(math.sqrt(gg) / rho - li for li, gg in terms))
-    hi = max(lo, math.sqrt(sum(gg for _, gg in terms)) / rho - lam_min)
+    lo = max(mu_floor, -lam_min, *[math.sqrt(gg) / rho - li for li, gg in terms])
+    hi = max(lo, math.sqrt(sum([gg for _, gg in terms])) / rho - lam_min)
     mu = lo
+    tol = SECULAR_RTOL * rho
     for _ in range(SECULAR_MAX_ITER):
-        sums = _secular_sums(terms, mu)
-        if sums is None:  # at or left of the pole at −λ_min, where ‖y‖ = ∞: go right
-            lo, mu = mu, 0.5 * (mu + hi)
-            continue
-        s2, s3 = sums
-        norm = math.sqrt(s2)
-        if abs(norm - rho) <= SECULAR_RTOL * rho:
-            break
-        psi = 1.0 / norm - 1.0 / rho
-        if psi < 0.0:
-            lo = mu
+        # (Σ g²/(λ+μ)², Σ g²/(λ+μ)³), inline: this loop is the solver's scalar hot spot.
+        s2 = s3 = 0.0
+        for li, gg in terms:
+            den = li + mu
+            if den <= 0.0:
+                break
+            t = gg / (den * den)
+            s2 += t
+            s3 += t / den
         else:
-            hi = mu
-        new = mu - psi * norm * s2 / s3  # Newton, with ψ'(μ) = Σ g²/(λ+μ)³ / ‖y‖³
-        if not lo < new < hi:
-            new = 0.5 * (lo + hi)
-        if new == mu or hi - lo <= 2.0 * _EPS * max(abs(lo), abs(hi)):
-            break
-        mu = new
+            norm = math.sqrt(s2)
+            if abs(norm - rho) <= tol:
+                break
+            psi = 1.0 / norm - 1.0 / rho
+            if psi < 0.0:
+                lo = mu
+            else:
+                hi = mu
+            new = mu - psi * norm * s2 / s3  # Newton, with ψ'(μ) = Σ g²/(λ+μ)³ / ‖y‖³
+            if not lo < new < hi:
+                new = 0.5 * (lo + hi)
+            if new == mu or hi - lo <= 2.0 * _EPS * max(abs(lo), abs(hi)):
+                break
+            mu = new
+            continue
+        # At or left of the pole at −λ_min, where ‖y‖ = ∞: go right.
+        lo, mu = mu, 0.5 * (mu + hi)
     y = [gi / (li + mu) if gi != 0.0 else 0.0 for li, gi in zip(lam, g, strict=True)]
     # Land exactly on the sphere: the relative change is at the stopping tolerance.
     scale = rho / math.hypot(*y)
@@ -312,19 +362,6 @@ def _hard_case(lam: list[float], g: list[float], rho: float, lam_min: float):
     j = cluster[0]
     y[j] = math.copysign(math.sqrt(gap_sq), g[j])
     return y
-
-
-def _secular_sums(terms: list[tuple[float, float]], mu: float) -> tuple[float, float] | None:
-    """(Σ g²/(λ+μ)², Σ g²/(λ+μ)³), or None if some λ + μ ≤ 0 (at or past a pole)."""
-    s2 = s3 = 0.0
-    for li, gg in terms:
-        den = li + mu
-        if den <= 0.0:
-            return None
-        t = gg / (den * den)
-        s2 += t
-        s3 += t / den
-    return s2, s3
 
 
 def _load_svd():
@@ -404,21 +441,17 @@ def _rank_deficient(A, B, b, c, r, U, s, Vt, rank_tol) -> StepSolution:
 
 
 def _finish(A, B, b, c, r, v, status, mu, s) -> StepSolution:
-    """Enforce ‖v‖ ≤ r against rounding and measure the residuals of the returned step."""
-    norm_sq = float(v @ v)
+    """Enforce ‖v‖ ≤ r against rounding; the residuals are left to the result's properties."""
+    norm_sq = float(v.dot(v))
     if norm_sq > r * r:
         v = v * (r / math.sqrt(norm_sq))
-    # Speed: hypot over a list beats a numpy dot plus conversions on these short vectors.
-    equality_residual = math.hypot(*(B @ v - c).tolist())
-    cost = math.hypot(*(A @ v - b).tolist()) ** 2
-    if not math.isfinite(equality_residual + cost):  # finite inputs, yet an overflow
+    elif not math.isfinite(norm_sq):  # finite inputs, yet an overflow
         raise NonFiniteError("result", None, "finite intermediate values (inputs too large)")
     return StepSolution(
         v=v,
         status=status,
-        equality_residual=equality_residual,
-        cost=cost,
         multiplier=mu,
         heading_sacrificed=status is not StepStatus.UNCONSTRAINED,
         b_singular_values=s,
+        problem=(A, B, b, c),
     )

@@ -29,6 +29,7 @@ from sim.constrained_lsq import (
     minimize_on_sphere,
     singularity_metric,
     solve_step,
+    solve_step_unchecked,
 )
 from sim.errors import OutOfRangeError, ShapeError
 from sim.params import Params
@@ -200,7 +201,8 @@ def constrained_joint_step(
     a = jac.j_fa[3:] * cols
     b = jac.j_fa[:3] * (scale * cols)
     c = delta_f_n * scale
-    sol = solve_step(a, b, delta_h, c, r_step_rad)
+    # The inputs are products of checked Jacobians and vectors built here: skip the checks.
+    sol = solve_step_unchecked(a, b, delta_h, c, r_step_rad)
     if sol.status in (StepStatus.INFEASIBLE_BALL, StepStatus.RANK_DEFICIENT):
         sol = replace(sol, v=best_force_step(b, c, r_step_rad))
     return sol.v * cols, sol

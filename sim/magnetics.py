@@ -191,20 +191,29 @@ def actuation_jacobian(
 def _actuation_jacobian_single(
     p: np.ndarray, m_a_hat: np.ndarray, m_a_norm: float, m_c_norm: float
 ) -> np.ndarray:
-    """One configuration of :func:`actuation_jacobian` in scalar arithmetic.
+    """One configuration of :func:`actuation_jacobian` in scalar arithmetic, with its checks."""
+    m0, m1, m2 = m_a_hat.tolist()
+    if not abs(math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) - 1.0) <= UNIT_TOLERANCE:
+        unit_vector3("m_a_hat", m_a_hat)
+    g0 = gamma(positive_scalar("m_a_norm", m_a_norm), positive_scalar("m_c_norm", m_c_norm))
+    return linearization_single(p, m_a_hat, g0)[0]
 
-    The same rank-one sums as the batched path, on Python floats: numpy's per-call overhead
-    dominates 3-vectors, and this is the control loop's hot path.
+
+def linearization_single(
+    p: np.ndarray, m_a_hat: np.ndarray, gamma_n_m4: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """J_F (eq. 10), f_m (eq. 8) and ĥ (eq. 7) on one configuration, in scalar arithmetic.
+
+    The same rank-one sums as the batched :func:`actuation_jacobian`, on Python floats: numpy's
+    per-call overhead dominates 3-vectors, and this is the control loop's hot path. ``p`` is
+    checked (finite, nonzero); ``m_a_hat`` must be a unit vector (a rotation's column) and
+    ``gamma_n_m4`` is :func:`gamma` of the two moments: neither is checked.
     """
     p0, p1, p2 = p.tolist()
     m0, m1, m2 = m_a_hat.tolist()
     r = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    m_len = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
     if not (math.isfinite(r) and r >= MIN_LENGTH):
         nonzero_vector3("p", p)  # raises the precise error
-    if not abs(m_len - 1.0) <= UNIT_TOLERANCE:
-        unit_vector3("m_a_hat", m_a_hat)
-    g0 = gamma(positive_scalar("m_a_norm", m_a_norm), positive_scalar("m_c_norm", m_c_norm))
     x = (p0 / r, p1 / r, p2 / r)
     m = (m0, m1, m2)
     c = m0 * x[0] + m1 * x[1] + m2 * x[2]
@@ -219,9 +228,14 @@ def _actuation_jacobian_single(
     k3 = 3.0 * c / n2
     hx = h[0] * x[0] + h[1] * x[1] + h[2] * x[2]
     hm = h[0] * m0 + h[1] * m1 + h[2] * m2
-    kp, km = g0 / (r**5 * n), g0 / (r**4 * n)
+    kf = gamma_n_m4 / (r**4 * n)  # ‖f_m‖ / ‖g‖, eq. (8)
+    kp, km = kf / r, kf
     khp, khm = 3.0 / (n * r), 1.0 / n
-    out = np.empty((6, 6))
+    kpe, kmc, khc = kp * e, km * c, khp * c
+    # Speed: the 36 entries go into one flat list and one array (slice assignments into a
+    # numpy array cost ~0.4 µs each).
+    force_rows: list[float] = []
+    heading_rows: list[float] = []
     for i in range(3):
         xi, mi, hi, gi = x[i], m[i], h[i], g[i]
         a = kp * (-4.0 * gi + e * xi)
@@ -231,19 +245,33 @@ def _actuation_jacobian_single(
         sw, sv = khp * s, 3.0 * khm * s
         t = khm * (mi - hm * hi)
         cm, ch, hh = km * c * mi, khp * c * hi, khm * hi
-        out[i, :3] = (a * x[0] + bp * u[0], a * x[1] + bp * u[1], a * x[2] + bp * u[2])
-        out[i, 3:] = (bm * v[0] - cm * m0, bm * v[1] - cm * m1, bm * v[2] - cm * m2)
-        out[i + 3, :3] = (sw * w[0] - ch * h[0], sw * w[1] - ch * h[1], sw * w[2] - ch * h[2])
-        out[i + 3, 3:] = (
+        fr = [
+            a * x[0] + bp * u[0],
+            a * x[1] + bp * u[1],
+            a * x[2] + bp * u[2],
+            bm * v[0] - cm * m0,
+            bm * v[1] - cm * m1,
+            bm * v[2] - cm * m2,
+        ]
+        hr = [
+            sw * w[0] - ch * h[0],
+            sw * w[1] - ch * h[1],
+            sw * w[2] - ch * h[2],
             sv * v[0] + t * m0 + hh * h[0],
             sv * v[1] + t * m1 + hh * h[1],
             sv * v[2] + t * m2 + hh * h[2],
-        )
-        out[i, i] -= kp * e
-        out[i, i + 3] += km * c
-        out[i + 3, i] += khp * c
-        out[i + 3, i + 3] -= khm
-    return out
+        ]
+        fr[i] -= kpe
+        fr[i + 3] += kmc
+        hr[i] += khc
+        hr[i + 3] -= khm
+        force_rows += fr
+        heading_rows += hr
+    return (
+        np.array(force_rows + heading_rows).reshape(6, 6),
+        np.array((kf * g[0], kf * g[1], kf * g[2])),
+        np.array(h),
+    )
 
 
 def nondimensional_jacobian(

@@ -13,12 +13,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.arm import ArmMagnet, MagnetPose
-from sim.magnetics import actuation_jacobian, aligned_force_and_heading_single, gamma
+from sim.magnetics import gamma, linearization_single
 from sim.params import Params
 from sim.validation import vector3
 
+_FORCE_ROWS = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])[:, None]
+#: blkdiag(−I, I) of eq. (13) as column signs of J_A's rows: moving the magnet by δp_a moves
+#: p = p_c − p_a by −δp_a.
+_SIGNS = np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0])[:, None]
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, slots=True)
 class SystemJacobians:
     """Everything one linearization at (q, p_c) yields.
 
@@ -28,9 +33,7 @@ class SystemJacobians:
         j_f: J_F (6×6), eq. (10).
         j_a: J_A (6×6), eq. (3).
         j_fa: J_FA (6×6), eq. (13): rows (f [N], ĥ), columns joints [rad].
-        j_fa_nondim: J̃_FA (6×6), eq. (18): force rows divided by ‖f_m‖, position rows of J_A
-            divided by ‖p‖ (so the same J_F columns multiplied by ‖p‖ cancel).
-        f_m_norm_n: ‖f_m‖ [N] used for the scaling.
+        f_m_norm_n: ‖f_m‖ [N], the scale of the nondimensional force rows.
         f_m_n: The aligned magnetic force f_m (eq. 8) [N].
         h_hat: The aligned field heading ĥ (eq. 7).
     """
@@ -40,10 +43,16 @@ class SystemJacobians:
     j_f: np.ndarray
     j_a: np.ndarray
     j_fa: np.ndarray
-    j_fa_nondim: np.ndarray
     f_m_norm_n: float
     f_m_n: np.ndarray
     h_hat: np.ndarray
+
+    @property
+    def j_fa_nondim(self) -> np.ndarray:
+        """J̃_FA (6×6), eq. (18): force rows divided by ‖f_m‖, position rows of J_A divided by
+        ‖p‖ (so the same J_F columns multiplied by ‖p‖ cancel). Its force rows are the B of
+        w = sqrt(det(B Bᵀ)), eq. (34)."""
+        return self.j_fa * (1.0 + _FORCE_ROWS * (1.0 / self.f_m_norm_n - 1.0))
 
 
 def system_jacobians(
@@ -53,13 +62,8 @@ def system_jacobians(
     p_c = vector3("capsule_position_m", capsule_position_m)
     pose, j_a = arm.pose_and_actuator_jacobian(q_rad)
     p = p_c - pose.position_m
-    m_a, m_c = params.actuator.dipole_moment_a_m2, params.capsule.dipole_moment_a_m2
-    j_f = actuation_jacobian(p, pose.dipole, m_a, m_c)
-    j_fa = np.empty((6, j_a.shape[1]))
-    # blkdiag(−I, I): the magnet moving by δp_a moves p by −δp_a.
-    j_fa[:] = j_f[:, 3:] @ j_a[3:] - j_f[:, :3] @ j_a[:3]
-    f_m, h_hat = aligned_force_and_heading_single(p, pose.dipole, gamma(m_a, m_c))
-    f_norm = math.sqrt(float(f_m @ f_m))
-    nondim = j_fa.copy()
-    nondim[:3] /= f_norm
-    return SystemJacobians(pose, p, j_f, j_a, j_fa, nondim, f_norm, f_m, h_hat)
+    g0 = gamma(params.actuator.dipole_moment_a_m2, params.capsule.dipole_moment_a_m2)
+    j_f, f_m, h_hat = linearization_single(p, pose.dipole, g0)
+    j_fa = j_f @ (_SIGNS * j_a)
+    f_norm = math.sqrt(f_m.dot(f_m))
+    return SystemJacobians(pose, p, j_f, j_a, j_fa, f_norm, f_m, h_hat)

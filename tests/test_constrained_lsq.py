@@ -458,4 +458,4 @@ def test_accepts_lists_and_returns_frozen_result():
     from_lists = solve_step(**as_lists)
     np.testing.assert_array_equal(from_arrays.v, from_lists.v)
     with pytest.raises(dataclasses.FrozenInstanceError):
-        from_arrays.cost = 0.0  # type: ignore[misc]
+        from_arrays.multiplier = 0.0  # type: ignore[misc]
