@@ -1,8 +1,8 @@
-"""Point-dipole field and force on one configuration, in scalar arithmetic (the plant's hot path).
+"""Point-dipole field on one configuration, in scalar arithmetic, and the fast wrench tuple.
 
-Same physics as :func:`sim.magnetics.dipole_field` and :func:`sim.magnetics.magnetic_force`
-(eqs. 1 and 6), on Python floats: for 3-vectors numpy's per-call overhead (≈1 µs per ufunc)
-dominates, and the plant evaluates these at ≥ 1 kHz. No input checks beyond the zero-distance
+Same physics as :func:`sim.magnetics.dipole_field` (eq. 1), on Python floats: for 3-vectors
+numpy's per-call overhead (≈1 µs per ufunc) dominates. The force (eq. 6) on the plant's hot
+path is compiled, in :func:`sim.plant_kernel.dipole_sum`. No input checks beyond the zero-distance
 guard: callers (sim.fields) pass validated, finite data.
 """
 
@@ -15,7 +15,6 @@ from sim.magnetics import MU0
 from sim.validation import MIN_LENGTH
 
 _INV_4PI = 1.0 / (4.0 * math.pi)
-_K_FORCE = 3.0 * MU0 / (4.0 * math.pi)
 
 
 def dipole_h(
@@ -30,43 +29,6 @@ def dipole_h(
     k = _INV_4PI * inv_r * inv_r * inv_r
     ca3 = 3.0 * (ax * x + ay * y + az * z)
     return k * (ca3 * x - ax), k * (ca3 * y - ay), k * (ca3 * z - az)
-
-
-def dipole_h_force(
-    rx: float,
-    ry: float,
-    rz: float,
-    ax: float,
-    ay: float,
-    az: float,
-    cx: float,
-    cy: float,
-    cz: float,
-) -> tuple[float, float, float, float, float, float]:
-    """H [A/m] of dipole ``a`` at ``r`` and the force [N] on dipole ``c`` [A·m²] there.
-
-    Returns ``(hx, hy, hz, fx, fy, fz)``; the force is μ0 (c·∇) H (eq. 6).
-    """
-    r2 = rx * rx + ry * ry + rz * rz
-    if not r2 >= MIN_LENGTH * MIN_LENGTH:
-        raise ZeroVectorError("p", (rx, ry, rz), f"nonzero length (≥ {MIN_LENGTH:g})")
-    inv_r = 1.0 / math.sqrt(r2)
-    x, y, z = rx * inv_r, ry * inv_r, rz * inv_r
-    inv_r3 = inv_r * inv_r * inv_r
-    k = _INV_4PI * inv_r3
-    ca = ax * x + ay * y + az * z
-    cc = cx * x + cy * y + cz * z
-    ca3 = 3.0 * ca
-    kf = _K_FORCE * inv_r3 * inv_r
-    s = ax * cx + ay * cy + az * cz - 5.0 * ca * cc
-    return (
-        k * (ca3 * x - ax),
-        k * (ca3 * y - ay),
-        k * (ca3 * z - az),
-        kf * (ax * cc + cx * ca + s * x),
-        kf * (ay * cc + cy * ca + s * y),
-        kf * (az * cc + cz * ca + s * z),
-    )
 
 
 def wrench_and_field(

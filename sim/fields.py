@@ -63,16 +63,18 @@ import numpy as np
 import pinocchio as pin
 
 from sim.arm import ArmMagnet
-from sim.dipole_fast import dipole_h, dipole_h_force, wrench_and_field
+from sim.dipole_fast import dipole_h, wrench_and_field
 from sim.errors import (
     InvalidInputError,
     NonFiniteError,
     NotUnitVectorError,
     OutOfRangeError,
     ShapeError,
+    ZeroVectorError,
 )
 from sim.magnetics import MU0, dipole_field, magnetic_force
 from sim.params import DistortionParams, Params, load_params
+from sim.plant_kernel import dipole_sum
 from sim.validation import UNIT_TOLERANCE, positive_scalar, vector3
 
 
@@ -218,6 +220,8 @@ class DipoleField:
 
     def __init__(self, moment_a_m2: float) -> None:
         self.moment_a_m2 = positive_scalar("moment_a_m2", moment_a_m2)
+        self._cache_state: MagnetState | None = None
+        self._cache_array = np.zeros((0, 6))
 
     def field(self, state: MagnetState, points_m: np.ndarray) -> np.ndarray:
         pts = vector3("points_m", points_m)
@@ -233,14 +237,25 @@ class DipoleField:
         h = dipole_field(p, m_a)
         return magnetic_force(p, m_a, mc), MU0 * np.cross(mc, h)
 
+    def source_array(self, state: MagnetState) -> np.ndarray:
+        """The actuator as the one row (x, y, z, m_x, m_y, m_z) of :mod:`sim.plant_kernel`."""
+        if state is not self._cache_state:
+            k = self.moment_a_m2
+            dx, dy, dz = state._ma
+            self._cache_state = state
+            self._cache_array = np.array([[*state._pa, k * dx, k * dy, k * dz]])
+        return self._cache_array
+
     def force_torque_fast(self, state, px, py, pz, mx, my, mz):
-        ax, ay, az = state._pa
-        k = self.moment_a_m2
-        dx, dy, dz = state._ma
-        hx, hy, hz, fx, fy, fz = dipole_h_force(
-            px - ax, py - ay, pz - az, k * dx, k * dy, k * dz, mx, my, mz
-        )
-        return wrench_and_field(fx, fy, fz, hx, hy, hz, mx, my, mz)
+        return _sources_wrench(self.source_array(state), px, py, pz, mx, my, mz)
+
+
+def _sources_wrench(sources, px, py, pz, mx, my, mz):
+    """``force_torque_fast`` of a sum of point dipoles (compiled, see :mod:`sim.plant_kernel`)."""
+    fx, fy, fz, hx, hy, hz, ok = dipole_sum(sources, px, py, pz, mx, my, mz)
+    if not ok:
+        raise ZeroVectorError("p", (px, py, pz), "a point away from every dipole source")
+    return wrench_and_field(fx, fy, fz, hx, hy, hz, mx, my, mz)
 
 
 class DistortedField:
@@ -261,6 +276,8 @@ class DistortedField:
         self.alphas_m3 = alphas
         self._cache_state: MagnetState | None = None
         self._cache_sources: tuple[tuple[float, ...], ...] = ()
+        self._cache_array_of: tuple[tuple[float, ...], ...] | None = None
+        self._cache_array = np.zeros((0, 6))
 
     def sources(self, state: MagnetState) -> tuple[tuple[float, ...], ...]:
         """``((x, y, z, mx, my, mz), ...)``: the actuator dipole first, then the induced ones.
@@ -310,19 +327,15 @@ class DistortedField:
             h += dipole_field(p, m)
         return f, MU0 * np.cross(mc, h)
 
+    def source_array(self, state: MagnetState) -> np.ndarray:
+        """:meth:`sources` as the (k, 6) array of :mod:`sim.plant_kernel` (cached likewise)."""
+        sources = self.sources(state)
+        if self._cache_array_of is not sources:
+            self._cache_array_of, self._cache_array = sources, np.array(sources)
+        return self._cache_array
+
     def force_torque_fast(self, state, px, py, pz, mx, my, mz):
-        hx = hy = hz = fx = fy = fz = 0.0
-        for sx, sy, sz, ax, ay, az in self.sources(state):
-            h0, h1, h2, f0, f1, f2 = dipole_h_force(
-                px - sx, py - sy, pz - sz, ax, ay, az, mx, my, mz
-            )
-            hx += h0
-            hy += h1
-            hz += h2
-            fx += f0
-            fy += f1
-            fz += f2
-        return wrench_and_field(fx, fy, fz, hx, hy, hz, mx, my, mz)
+        return _sources_wrench(self.source_array(state), px, py, pz, mx, my, mz)
 
 
 def make_field(model: FieldModel | str, params: Params) -> TruthField:

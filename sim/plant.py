@@ -28,9 +28,10 @@ the stiff part (‖p‖ = 0.12 m: ω_n ≈ 80 rad/s); the scheme is stable for �
 split into substeps so that ω_n·dt_sub ≤ 0.3, ω_n² estimated from the last field seen
 (μ0 ‖m_c‖ ‖H‖ / J for the alignment, 4 ‖f_m‖ / (‖p‖ M) for the translation).
 
-Cost per step (scalar Python floats; ``tests/test_plant.py::test_step_speed``, this machine):
-≈ 6–10 µs free and ≈ 8–15 µs touching a wall with the DIPOLE field (≥ 60× real time at 1 kHz
-with the rest of a simulation loop to spare), ≈ 8–14 µs with DISTORTED, ≈ 140 µs with CYLINDER.
+The step itself is compiled (:mod:`sim.plant_kernel`): with the DIPOLE and DISTORTED fields
+(sums of point dipoles) a call of :meth:`CapsulePlant.step` runs all its steps in the kernel,
+≈ 0.3 µs a step plus ≈ 3 µs a call; with CYLINDER (magpylib) each substep goes back to Python
+for the field, ≈ 140 µs a step (``tests/test_plant.py::test_step_speed``, this machine).
 """
 
 from __future__ import annotations
@@ -40,23 +41,36 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import InvalidInputError, OutOfRangeError
+from sim.errors import InvalidInputError, OutOfRangeError, ZeroVectorError
 from sim.fields import DipoleField, MagnetState, TruthField
 from sim.magnetics import MU0
 from sim.params import Params
+from sim.plant_kernel import MAX_OMEGA_DT, MAX_SUBSTEPS, advance, body_vector, substep
 from sim.plant_model import CapsuleBody, capsule_body
-from sim.plant_step import rotate as _rotate
-from sim.plant_step import rotate_inv as _rotate_inv
-from sim.plant_step import substep as _substep
 from sim.validation import positive_scalar, unit_vector3, vector3
 
 #: Slowest allowed plant rate is 1 kHz.
 MAX_DT_S = 1e-3
-#: ω_n·dt per substep at most (stability of the explicit magnetic stiffness needs < 2).
-_MAX_OMEGA_DT = 0.3
-_MAX_SUBSTEPS = 200
 #: Tolerance [m] of the containment guarantee.
 CONTAINMENT_TOL_M = 1e-9
+_NO_SOURCES = np.zeros((0, 6))
+
+
+def _rotate(qw, qx, qy, qz, x, y, z) -> tuple[float, float, float]:
+    """R(q) · (x, y, z) for a unit quaternion (w, x, y, z), world from body."""
+    tx = 2.0 * (qy * z - qz * y)
+    ty = 2.0 * (qz * x - qx * z)
+    tz = 2.0 * (qx * y - qy * x)
+    return (
+        x + qw * tx + qy * tz - qz * ty,
+        y + qw * ty + qz * tx - qx * tz,
+        z + qw * tz + qx * ty - qy * tx,
+    )
+
+
+def _rotate_inv(qw, qx, qy, qz, x, y, z) -> tuple[float, float, float]:
+    """R(q)ᵀ · (x, y, z)."""
+    return _rotate(qw, -qx, -qy, -qz, x, y, z)
 
 
 @dataclass(frozen=True)
@@ -139,8 +153,16 @@ class CapsulePlant:
         b = self.body
         if any(h - lo < 2.0 * b.semi_axis_a_m for lo, h in zip(self._lo, self._hi, strict=True)):
             raise OutOfRangeError("tank_size_m", params.scene.tank_size_m, "room for the capsule")
-        self._beta = float(params.plant.contact_baumgarte)
-        self._slop = float(params.plant.contact_slop_m)
+        # The kernel's constant arrays (layout in sim.plant_kernel).
+        self._body = body_vector(b)
+        self._box = np.array(
+            [
+                *self._lo,
+                *self._hi,
+                float(params.plant.contact_slop_m),
+                float(params.plant.contact_baumgarte),
+            ]
+        )
         self._omega2 = 0.0
         self.reset()
 
@@ -187,16 +209,15 @@ class CapsulePlant:
         w = self._vec_or_zero("angular_velocity_rad_s", angular_velocity_rad_s)
         qw, qx, qy, qz = q
         wb = _rotate_inv(qw, qx, qy, qz, *w)
-        self._s = [*p, *v, qw, qx, qy, qz, *wb]
+        self._s = np.array([*p, *v, qw, qx, qy, qz, *wb])
         self._steps = 0
         self._omega2 = 0.0
-        zero = (0.0, 0.0, 0.0)
-        self._last = (zero,) * 7
+        self._last = np.zeros(21)
         return self.state
 
     @property
     def state(self) -> CapsuleState:
-        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = self._s
+        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = self._s.tolist()
         return CapsuleState(
             self._steps * self.dt_s,
             np.array([px, py, pz]),
@@ -208,21 +229,20 @@ class CapsulePlant:
     @property
     def last_force_n(self) -> Wrench:
         """Forces [N] of the last substep by origin (world frame), for the console's arrows."""
-        fm, _, ext, drag, _, contact, _ = self._last
-        weight = (0.0, 0.0, -self.body.apparent_weight_n)
-        return Wrench(*(np.array(v) for v in (fm, weight, drag, contact, ext)))
+        fm, _, ext, drag, _, contact, _ = self._last.reshape(7, 3).copy()
+        weight = np.array([0.0, 0.0, -self.body.apparent_weight_n])
+        return Wrench(fm, weight, drag, contact, ext)
 
     @property
     def last_torque_nm(self) -> Wrench:
         """Torques [N·m] about the centre of the last substep by origin (world frame)."""
-        _, tm, _, _, drag, _, contact = self._last
-        zero = (0.0, 0.0, 0.0)
-        return Wrench(*(np.array(v) for v in (tm, zero, drag, contact, zero)))
+        _, tm, _, _, drag, _, contact = self._last.reshape(7, 3).copy()
+        return Wrench(tm, np.zeros(3), drag, contact, np.zeros(3))
 
     def energy_j(self, magnet_state: MagnetState | None) -> float:
         """Mechanical energy [J]: kinetic (with the fluid's, via added mass) + magnetic
         (−μ0 m_c·H) + apparent-weight potential (height above z = 0)."""
-        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = self._s
+        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = self._s.tolist()
         b = self.body
         vbx, vby, vbz = _rotate_inv(qw, qx, qy, qz, vx, vy, vz)
         kinetic = 0.5 * (
@@ -261,20 +281,47 @@ class CapsulePlant:
         if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
             raise OutOfRangeError("n_steps", n_steps, "an integer ≥ 1")
         if external_force_n is None:
-            ext = (0.0, 0.0, 0.0)
+            ext = np.zeros(3)
         else:
-            arr = vector3("external_force_n", external_force_n)
-            if arr.shape != (3,):
+            ext = vector3("external_force_n", external_force_n)
+            if ext.shape != (3,):
                 raise InvalidInputError("external_force_n", external_force_n, "a 3-vector [N]")
-            ext = tuple(float(c) for c in arr)
-        dt = self.dt_s
-        for _ in range(int(n_steps)):
+            ext = ext.astype(float)
+        n = int(n_steps)
+        if magnet_state is None:
+            sources = _NO_SOURCES
+        else:
+            source_array = getattr(self._field, "source_array", None)
+            if source_array is None:  # a field that is not a sum of point dipoles (CYLINDER)
+                self._step_python_field(magnet_state, n, ext)
+                return
+            sources = source_array(magnet_state)
+        omega2 = advance(
+            self._s, sources, ext, self._body, self._box, self.dt_s, n, self._omega2, self._last
+        )
+        if omega2 < 0.0:  # the capsule sat on a dipole: impossible inside the tank
+            raise ZeroVectorError("p", self._s[:3].copy(), "a capsule away from the magnets")
+        self._omega2 = omega2
+        self._steps += n
+
+    def _step_python_field(self, magnet_state: MagnetState, n_steps: int, ext: np.ndarray) -> None:
+        """:meth:`step` for a field evaluated in Python (its ``force_torque_fast``)."""
+        dt, s, mc = self.dt_s, self._s, self.body.moment_a_m2
+        pa = np.asarray(magnet_state.position_m, dtype=float)
+        for _ in range(n_steps):
             n_sub = 1
-            if self._omega2 * dt * dt > _MAX_OMEGA_DT * _MAX_OMEGA_DT:
-                n_sub = min(_MAX_SUBSTEPS, math.ceil(math.sqrt(self._omega2) * dt / _MAX_OMEGA_DT))
+            if self._omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
+                n_sub = min(MAX_SUBSTEPS, math.ceil(math.sqrt(self._omega2) * dt / MAX_OMEGA_DT))
             h = dt / n_sub
             for _ in range(n_sub):
-                _substep(self, magnet_state, h, ext)
+                px, py, pz, _, _, _, qw, qx, qy, qz = s[:10].tolist()
+                ux, uy, uz = _rotate(qw, qx, qy, qz, 0.0, 0.0, 1.0)
+                wrench = self._field.force_torque_fast(
+                    magnet_state, px, py, pz, mc * ux, mc * uy, mc * uz
+                )
+                self._omega2 = substep(
+                    s, np.array(wrench), True, pa, ext, self._body, self._box, h, self._last
+                )
             self._steps += 1
 
     def _half_extent(self, q: tuple[float, float, float, float], k: int) -> float:
