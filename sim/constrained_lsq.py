@@ -16,10 +16,9 @@ The paper's two breakdowns are reported, not raised: B losing row rank, and the 
 the ball being mutually exclusive (ρ² < 0 in (28)). Both return the safe step described in
 :func:`solve_step`, which never exceeds the bound r.
 
-Speed matters here (one call per control tick; the target is ≤ 25 µs for 3×6 blocks in
-CPython). The code uses one SVD of B and one of the small AN, few numpy calls (each costs
-~0.5 µs whatever its size) and plain Python floats for the scalar work on n − p coordinates.
-Comments marked "Speed" say where that shaped the code.
+This module checks inputs and shapes the results; the arithmetic is compiled, in
+:mod:`sim.lsq_kernel` (one call per control tick: one SVD of B, one of the small AN, and the
+scalar Newton iteration, ≈ 12 µs for 3×6 blocks).
 """
 
 from __future__ import annotations
@@ -31,25 +30,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim import lsq_kernel as kernel
 from sim.errors import NonFiniteError, OutOfRangeError, ShapeError
+from sim.lsq_kernel import HARD_CASE_RTOL, SECULAR_MAX_ITER, SECULAR_RTOL
 from sim.validation import matrix, positive_scalar
+
+__all__ = [
+    "HARD_CASE_RTOL",
+    "RANK_RTOL",
+    "SECULAR_MAX_ITER",
+    "SECULAR_RTOL",
+    "StepSolution",
+    "StepStatus",
+    "minimize_on_sphere",
+    "singularity_metric",
+    "solve_step",
+    "solve_step_unchecked",
+]
 
 #: Default relative rank tolerance: B counts as rank deficient when σ_min(B) ≤ this · σ_max(B).
 #: At 1e-10 the equality step B⁺c is still accurate to ~1e-6 relative (cond · eps); nearer the
 #: singularity it is numerical noise, and the step would hit the ball (28) anyway.
 RANK_RTOL = 1e-10
-#: g_i counts as zero in the hard-case test when |g_i| ≤ this · max|g|. A g_i that small moves
-#: the cost by about that fraction, while its secular pole becomes too narrow to resolve in μ.
-HARD_CASE_RTOL = 1e-12
-#: Newton on the secular equation stops when |‖y(μ)‖ − ρ| ≤ this · ρ. y is then scaled onto
-#: the sphere, so this bounds the relative error of μ and of y's direction; the cost, being
-#: stationary on the sphere at the solution, is off by the square of that. Speed: compared with
-#: a tolerance at eps this saves the last Newton step (~1 µs) for nothing measurable.
-SECULAR_RTOL = 1e-12
-#: Iteration cap of the safeguarded Newton (it needs 3–6 on well-scaled problems).
-SECULAR_MAX_ITER = 200
-
-_EPS = float(np.finfo(float).eps)
 
 
 class StepStatus(enum.Enum):
@@ -192,57 +194,28 @@ def solve_step_unchecked(
     are products of checked Jacobians; the checks would cost it ~5 µs a tick.
 
     Raises:
-        NonFiniteError: an overflow on the way (A·N, or the step).
+        NonFiniteError: an overflow on the way (A·N too large).
     """
-    m, n = A.shape
-    p = B.shape[0]
-    # One full SVD B = U S Vᵀ yields B⁺ (from the first p rows of Vᵀ), the orthonormal
-    # null-space basis N (its last n − p rows) and the singular values for the rank test.
-    U, s, Vt = _svd(B)
-    s_list = s.tolist()
-    rank_tol = max(rank_rtol * s_list[0], rank_atol)
-    if s_list[-1] <= rank_tol:
-        return _rank_deficient(A, B, b, c, r, U, s, Vt, rank_tol)
-
-    z = (c @ U) / s  # B⁺c = V[:, :p] z, the equality part of (26)
-    z_list = z.tolist()
-    v0_norm = math.hypot(*z_list)  # ‖B⁺c‖ (V is orthogonal); hypot does not overflow
-    rho_sq = r * r - v0_norm * v0_norm  # (28)
-    if rho_sq < 0.0:
-        v = (z * (r / v0_norm)) @ Vt[:p]
-        return _finish(A, B, b, c, r, v, StepStatus.INFEASIBLE_BALL, 0.0, s)
-
-    AV = A @ Vt.T  # A in B's right-singular basis: first p columns act on B⁺c, the rest on k
-    M = AV[:, p:]  # AN of (29)
-    if not _all_finite(M):  # A is finite, so only an overflow; LAPACK would hang on inf
+    v, code, mu, s = kernel.solve_core(A, B, b, c, float(r), float(rank_rtol), float(rank_atol))
+    if code == kernel.OVERFLOW:
         raise NonFiniteError("A", A, "entries small enough that A·N does not overflow")
-    d = b - AV[:, :p] @ z  # b − A B⁺c
-    # AN = P Σ Qᵀ gives both (AN)⁺ for (31) and the eigen-decomposition (AN)ᵀAN = Q Σ² Qᵀ
-    # that complete diagonalization needs, more accurately than eigh of (AN)ᵀAN would.
-    P, sigma, Qt = _svd(M)
-    # Speed: the scalar work on the n − p coordinates is cheaper in Python floats than numpy.
-    sig = sigma.tolist()
-    e = (d @ P).tolist()  # Pᵀd; entries past len(sig) lie outside the range of AN
-    cut = max(m, n - p) * _EPS * sig[0]
-    y_free = [0.0] * (n - p)  # Qᵀk* of (31)
-    lam = [0.0] * (n - p)  # eigenvalues of (AN)ᵀAN (0 past rows(A) and below the cut)
-    g = [0.0] * (n - p)  # Qᵀ(AN)ᵀd
-    for i, si in enumerate(sig):
-        if si > cut:
-            y_free[i] = e[i] / si
-            lam[i] = si * si
-            g[i] = si * e[i]
-    if math.hypot(*y_free) ** 2 <= rho_sq:
-        y, mu, status = y_free, 0.0, StepStatus.UNCONSTRAINED
-    else:
-        # (30) is active. The Hessian is PSD and g lies in its range, so μ ≥ 0 on the boundary;
-        # the hard case needs ‖k*‖ ≤ ρ, just ruled out, so its test is skipped.
-        y, mu = _sphere(lam, g, math.sqrt(rho_sq), 0.0, hard_case=False)
-        status = StepStatus.TRUST_REGION
-    # (26) in B's right-singular basis V = (Vᵀ)ᵀ: v = V [z; k] with k = Q y.
-    # Speed: list concatenation and np.dot on lists avoid np.concatenate and array builds.
-    v = np.dot(z_list + np.dot(y, Qt).tolist(), Vt)
-    return _finish(A, B, b, c, r, v, status, mu, s)
+    status = _STATUS[code]
+    return StepSolution(
+        v=v,
+        status=status,
+        multiplier=mu,
+        heading_sacrificed=status is not StepStatus.UNCONSTRAINED,
+        b_singular_values=s,
+        problem=(A, B, b, c),
+    )
+
+
+_STATUS = {
+    kernel.UNCONSTRAINED: StepStatus.UNCONSTRAINED,
+    kernel.TRUST_REGION: StepStatus.TRUST_REGION,
+    kernel.INFEASIBLE_BALL: StepStatus.INFEASIBLE_BALL,
+    kernel.RANK_DEFICIENT: StepStatus.RANK_DEFICIENT,
+}
 
 
 def minimize_on_sphere(
@@ -284,114 +257,8 @@ def minimize_on_sphere(
         raise OutOfRangeError("rho", rho, "a finite number ≥ 0")
     if math.isnan(mu_floor) or mu_floor == math.inf:
         raise OutOfRangeError("mu_floor", mu_floor, "a number < inf")
-    return _sphere(lam, g, float(rho), float(mu_floor))
-
-
-def _sphere(lam: list[float], g: list[float], rho: float, mu_floor: float, hard_case=True):
-    """:func:`minimize_on_sphere` without the input checks (the hot path of solve_step).
-
-    ``hard_case=False`` skips the hard-case test, for callers that have ruled it out.
-    """
-    if rho == 0.0:
-        return [0.0] * len(lam), math.inf
-    lam_min = min(lam)
-    # μ = −λ_min is admissible, so the hard case may be the answer.
-    if hard_case and -lam_min >= mu_floor:
-        y = _hard_case(lam, g, rho, lam_min)
-        if y is not None:
-            return y, -lam_min
-
-    terms = [(li, gi * gi) for li, gi in zip(lam, g, strict=True) if gi != 0.0]
-    if not terms:  # g = 0 and mu_floor rules out the hard case: the interior y = 0
-        return [0.0] * len(lam), mu_floor
-    lo = max(mu_floor, -lam_min, *[math.sqrt(gg) / rho - li for li, gg in terms])
-    hi = max(lo, math.sqrt(sum([gg for _, gg in terms])) / rho - lam_min)
-    mu = lo
-    tol = SECULAR_RTOL * rho
-    for _ in range(SECULAR_MAX_ITER):
-        # (Σ g²/(λ+μ)², Σ g²/(λ+μ)³), inline: this loop is the solver's scalar hot spot.
-        s2 = s3 = 0.0
-        for li, gg in terms:
-            den = li + mu
-            if den <= 0.0:
-                break
-            t = gg / (den * den)
-            s2 += t
-            s3 += t / den
-        else:
-            norm = math.sqrt(s2)
-            if abs(norm - rho) <= tol:
-                break
-            psi = 1.0 / norm - 1.0 / rho
-            if psi < 0.0:
-                lo = mu
-            else:
-                hi = mu
-            new = mu - psi * norm * s2 / s3  # Newton, with ψ'(μ) = Σ g²/(λ+μ)³ / ‖y‖³
-            if not lo < new < hi:
-                new = 0.5 * (lo + hi)
-            if new == mu or hi - lo <= 2.0 * _EPS * max(abs(lo), abs(hi)):
-                break
-            mu = new
-            continue
-        # At or left of the pole at −λ_min, where ‖y‖ = ∞: go right.
-        lo, mu = mu, 0.5 * (mu + hi)
-    y = [gi / (li + mu) if gi != 0.0 else 0.0 for li, gi in zip(lam, g, strict=True)]
-    # Land exactly on the sphere: the relative change is at the stopping tolerance.
-    scale = rho / math.hypot(*y)
-    return [yi * scale for yi in y], mu
-
-
-def _hard_case(lam: list[float], g: list[float], rho: float, lam_min: float):
-    """y(−λ_min) + τ z if g ⟂ the eigenspace of λ_min and ‖y(−λ_min)‖ ≤ ρ, else None."""
-    g_max = max(map(abs, g))
-    # Eigenvalues equal to λ_min up to rounding span its eigenspace.
-    cluster_tol = 8.0 * _EPS * max(map(abs, lam))
-    cluster = [i for i, li in enumerate(lam) if li - lam_min <= cluster_tol]
-    if any(abs(g[i]) > HARD_CASE_RTOL * g_max for i in cluster):
-        return None
-    y = [
-        0.0 if i in cluster else gi / (li - lam_min)
-        for i, (li, gi) in enumerate(zip(lam, g, strict=True))
-    ]
-    gap_sq = rho * rho - math.fsum(yi * yi for yi in y)
-    if gap_sq < 0.0:
-        return None
-    # Either sign of τ is optimal when g_z = 0; when g_z is tiny but not zero, its sign is
-    # the one that lowers the linear term.
-    j = cluster[0]
-    y[j] = math.copysign(math.sqrt(gap_sq), g[j])
-    return y
-
-
-def _load_svd():
-    """Return a full SVD ``a -> (U, s, Vt)`` for finite float64 matrices.
-
-    Speed: on 3×6 blocks numpy.linalg.svd spends about half of its ~9 µs in its Python wrapper
-    (errstate, type dispatch). The gufunc underneath does the work; it is used directly if it
-    exists and agrees with the public function on a probe, else the public function is.
-    Callers pass finite input only, for which the wrapper's convergence check never fires.
-    """
-    try:
-        from numpy.linalg import _umath_linalg
-
-        gufunc = _umath_linalg.svd_f
-        probe = np.array([[1.0, 2.0, 0.5, -1.0], [0.0, -1.0, 3.0, 2.0], [4.0, 0.0, 1.0, 1.0]])
-        u, s, vt = gufunc(probe, signature="d->ddd")
-        if (
-            u.shape == (3, 3)
-            and vt.shape == (4, 4)
-            and np.allclose(s, np.linalg.svd(probe, compute_uv=False), rtol=1e-12, atol=0.0)
-            and np.allclose((u * s) @ vt[:3], probe, rtol=0.0, atol=1e-12)
-            and np.allclose(vt @ vt.T, np.eye(4), rtol=0.0, atol=1e-12)
-        ):
-            return lambda a: gufunc(a, signature="d->ddd")
-    except (ImportError, AttributeError, TypeError, ValueError):
-        pass
-    return np.linalg.svd
-
-
-_svd = _load_svd()
+    y, mu = kernel.sphere_core(np.array(lam), np.array(g), float(rho), float(mu_floor), True)
+    return y.tolist(), float(mu)
 
 
 def _all_finite(x: np.ndarray) -> bool:
@@ -428,30 +295,3 @@ def _vector(name: str, value: object, length: int) -> np.ndarray:
     if not _all_finite(arr):
         raise NonFiniteError(name, value, "finite numbers")
     return arr
-
-
-def _rank_deficient(A, B, b, c, r, U, s, Vt, rank_tol) -> StepSolution:
-    """Breakdown (i): the minimum-norm least-squares solution of B v ≈ c, cut to length r."""
-    keep = s > rank_tol
-    v = ((c @ U[:, keep]) / s[keep]) @ Vt[: s.size][keep]
-    norm = math.hypot(*v.tolist())
-    if norm > r:
-        v = v * (r / norm)
-    return _finish(A, B, b, c, r, v, StepStatus.RANK_DEFICIENT, 0.0, s)
-
-
-def _finish(A, B, b, c, r, v, status, mu, s) -> StepSolution:
-    """Enforce ‖v‖ ≤ r against rounding; the residuals are left to the result's properties."""
-    norm_sq = float(v.dot(v))
-    if norm_sq > r * r:
-        v = v * (r / math.sqrt(norm_sq))
-    elif not math.isfinite(norm_sq):  # finite inputs, yet an overflow
-        raise NonFiniteError("result", None, "finite intermediate values (inputs too large)")
-    return StepSolution(
-        v=v,
-        status=status,
-        multiplier=mu,
-        heading_sacrificed=status is not StepStatus.UNCONSTRAINED,
-        b_singular_values=s,
-        problem=(A, B, b, c),
-    )

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from sim.magnetics_kernel import linearization
 from sim.validation import (
     MIN_LENGTH,
     UNIT_TOLERANCE,
@@ -202,76 +203,19 @@ def _actuation_jacobian_single(
 def linearization_single(
     p: np.ndarray, m_a_hat: np.ndarray, gamma_n_m4: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """J_F (eq. 10), f_m (eq. 8) and ĥ (eq. 7) on one configuration, in scalar arithmetic.
+    """J_F (eq. 10), f_m (eq. 8) and ĥ (eq. 7) on one configuration (the control loop's hot path).
 
-    The same rank-one sums as the batched :func:`actuation_jacobian`, on Python floats: numpy's
-    per-call overhead dominates 3-vectors, and this is the control loop's hot path. ``p`` is
-    checked (finite, nonzero); ``m_a_hat`` must be a unit vector (a rotation's column) and
-    ``gamma_n_m4`` is :func:`gamma` of the two moments: neither is checked.
+    The same rank-one sums as the batched :func:`actuation_jacobian`, compiled
+    (:func:`sim.magnetics_kernel.linearization`). ``p`` is checked (finite, nonzero);
+    ``m_a_hat`` must be a unit vector (a rotation's column) and ``gamma_n_m4`` is
+    :func:`gamma` of the two moments: neither is checked.
     """
     p0, p1, p2 = p.tolist()
-    m0, m1, m2 = m_a_hat.tolist()
     r = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
     if not (math.isfinite(r) and r >= MIN_LENGTH):
         nonzero_vector3("p", p)  # raises the precise error
-    x = (p0 / r, p1 / r, p2 / r)
-    m = (m0, m1, m2)
-    c = m0 * x[0] + m1 * x[1] + m2 * x[2]
-    n2 = 1.0 + 3.0 * c * c
-    n = math.sqrt(n2)
-    e = 1.0 + 4.0 * c * c
-    g = [c * m[i] - e * x[i] for i in range(3)]
-    h = [(3.0 * c * x[i] - m[i]) / n for i in range(3)]
-    u = [m[i] - c * x[i] for i in range(3)]
-    v = [x[i] - c * m[i] for i in range(3)]
-    w = [m[i] - 2.0 * c * x[i] for i in range(3)]
-    k3 = 3.0 * c / n2
-    hx = h[0] * x[0] + h[1] * x[1] + h[2] * x[2]
-    hm = h[0] * m0 + h[1] * m1 + h[2] * m2
-    kf = gamma_n_m4 / (r**4 * n)  # ‖f_m‖ / ‖g‖, eq. (8)
-    kp, km = kf / r, kf
-    khp, khm = 3.0 / (n * r), 1.0 / n
-    kpe, kmc, khc = kp * e, km * c, khp * c
-    # Speed: the 36 entries go into one flat list and one array (slice assignments into a
-    # numpy array cost ~0.4 µs each).
-    force_rows: list[float] = []
-    heading_rows: list[float] = []
-    for i in range(3):
-        xi, mi, hi, gi = x[i], m[i], h[i], g[i]
-        a = kp * (-4.0 * gi + e * xi)
-        b = mi - 8.0 * c * xi - k3 * gi
-        bp, bm = kp * b, km * b
-        s = xi - hx * hi
-        sw, sv = khp * s, 3.0 * khm * s
-        t = khm * (mi - hm * hi)
-        cm, ch, hh = km * c * mi, khp * c * hi, khm * hi
-        fr = [
-            a * x[0] + bp * u[0],
-            a * x[1] + bp * u[1],
-            a * x[2] + bp * u[2],
-            bm * v[0] - cm * m0,
-            bm * v[1] - cm * m1,
-            bm * v[2] - cm * m2,
-        ]
-        hr = [
-            sw * w[0] - ch * h[0],
-            sw * w[1] - ch * h[1],
-            sw * w[2] - ch * h[2],
-            sv * v[0] + t * m0 + hh * h[0],
-            sv * v[1] + t * m1 + hh * h[1],
-            sv * v[2] + t * m2 + hh * h[2],
-        ]
-        fr[i] -= kpe
-        fr[i + 3] += kmc
-        hr[i] += khc
-        hr[i + 3] -= khm
-        force_rows += fr
-        heading_rows += hr
-    return (
-        np.array(force_rows + heading_rows).reshape(6, 6),
-        np.array((kf * g[0], kf * g[1], kf * g[2])),
-        np.array(h),
-    )
+    m0, m1, m2 = m_a_hat.tolist()
+    return linearization(p0, p1, p2, m0, m1, m2, gamma_n_m4)
 
 
 def nondimensional_jacobian(

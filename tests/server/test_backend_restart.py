@@ -60,9 +60,13 @@ def test_client_survives_a_backend_kill_and_restart(tmp_path) -> None:
 
             reply = wait_for(served, "the restarted backend's reply", 30.0)
             assert reply.accepted  # a new backend: the lease was free again
+            # States flow again, from the new backend (its lease holder is this client).
             n = len(c.states)
-            c.wait_state(lambda s: s.lease == "patient", 10.0)
-            assert len(c.states) > n
+            wait_for(
+                lambda: len(c.states) > n and c.latest().lease == "patient",
+                "states from the restarted backend",
+                10.0,
+            )
     finally:
         first.kill()
         if second is not None:
