@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim import ekf_kernel as kernel
 from sim.errors import NonFiniteError, OutOfRangeError, ShapeError
 from sim.validation import positive_scalar, scalar_in_range, vector3
 
@@ -58,7 +59,6 @@ World frame. ``p`` and ``v`` are read-only views of the filter state: do not kee
 _I3 = np.eye(3)
 _I6 = np.eye(6)
 _ZERO3 = np.zeros(3)
-_ZERO33 = np.zeros((3, 3))
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -149,39 +149,9 @@ def _kalman(
     x: np.ndarray, P: np.ndarray, z: np.ndarray, r: np.ndarray, gate: float
 ) -> tuple[np.ndarray | None, np.ndarray | None, float, np.ndarray]:
     """Position update with per-axis variances ``r``; ``(None, None, d², y)`` if gated out."""
-    y = z - x[:3]
-    # S = P_pp + R is symmetric positive definite (R > 0): invert it by cofactors in plain
-    # floats, several times cheaper than np.linalg.inv on a 3×3.
-    (a, b, c), (_, d, e), (_, _, f) = P[:3, :3].tolist()
-    r0, r1, r2 = r.tolist()
-    a += r0
-    d += r1
-    f += r2
-    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
-    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
-    det = a * c00 + b * c01 + c * c02
-    y0, y1, y2 = y.tolist()
-    if not (det > 0.0 and math.isfinite(det)):
-        # A degenerate covariance (underflow, overflow): refuse the measurement, so that the
-        # rejection count re-centres the filter, rather than divide by zero.
-        return None, None, math.inf, y
-    inv_det = 1.0 / det
-    d2 = inv_det * (
-        c00 * y0 * y0
-        + c11 * y1 * y1
-        + c22 * y2 * y2
-        + 2.0 * (c01 * y0 * y1 + c02 * y0 * y2 + c12 * y1 * y2)
-    )
-    if not d2 <= gate:  # also rejects a NaN distance
+    x_new, P_new, d2, y, accepted = kernel.kalman(x, P, z, r, gate)
+    if not accepted:
         return None, None, d2, y
-    S_inv = np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) * inv_det
-    K = P[:, :3] @ S_inv  # H = [I 0] makes P Hᵀ the first three columns
-    x_new = x + K @ y
-    A = _I6.copy()
-    A[:, :3] -= K
-    # Joseph form: (I − KH) P (I − KH)ᵀ + K R Kᵀ stays symmetric positive definite.
-    P_new = A @ P @ A.T + (K * r) @ K.T
-    P_new = 0.5 * (P_new + P_new.T)
     return _frozen(x_new), _frozen(P_new), d2, y
 
 
@@ -367,32 +337,23 @@ class CapsuleEKF:
 
     def _step(self, h: float, t_new: float, accel_fn: AccelFn | None) -> None:
         x, P = self._x, self._P
-        model_out: tuple | None = None
+        Q = self._process_noise(h)
         if accel_fn is None:
             F = self._cv_transition(h)
             x_new = x.copy()
             x_new[:3] += h * x[3:]
+            P_new = kernel.propagate(F, P, Q)
+            if not math.isfinite(x_new.sum() + P_new.sum()):
+                raise NonFiniteError("dt_s", h, "a step that keeps the state finite")
         else:
             model_out = a, A_p, A_v = self._model(accel_fn, x[:3], x[3:])
-            v_new = x[3:] + h * a
-            x_new = np.concatenate((x[:3] + h * v_new, v_new))
-            # Exact Jacobian of the semi-implicit Euler map (see the module docstring).
-            F = np.empty((6, 6))
-            F[3:, :3] = h * A_p
-            F[3:, 3:] = h * A_v
-            F[:3] = h * F[3:]
-            F[:3, 3:] += h * _I3
-            F += _I6
-        Q = self._process_noise(h)
-        P_new = F @ P @ F.T + Q
-        P_new = 0.5 * (P_new + P_new.T)
-        # One finiteness test covers a NaN/inf model output and any numerical blow-up.
-        if not math.isfinite(x_new.sum() + P_new.sum()):
-            if model_out is None:
-                raise NonFiniteError("dt_s", h, "a step that keeps the state finite")
-            raise NonFiniteError("accel_fn", model_out, "finite acceleration and Jacobians")
+            # The exact Jacobian F of the semi-implicit Euler map (see the module docstring).
+            x_new, P_new, F, finite = kernel.predict(x, P, a, A_p, A_v, h, Q)
+            # One finiteness test covers a NaN/inf model output and any numerical blow-up.
+            if not finite:
+                raise NonFiniteError("accel_fn", model_out, "finite acceleration and Jacobians")
         self._x, self._P, self._t = _frozen(x_new), _frozen(P_new), t_new
-        self._remember(_Step(t_new, self._x, self._x, self._P, F, Q))
+        self._remember(_Step(t_new, self._x, self._x, self._P, _frozen(F), Q))
 
     @staticmethod
     def _model(
@@ -567,8 +528,7 @@ class CapsuleEKF:
         for k in range(j + 1, len(hist)):
             step = hist[k]
             x_prior = step.x_prior + step.F @ (x_prev - x_prev_old)
-            P = step.F @ P_prev @ step.F.T + step.Q
-            x, P = _frozen(x_prior), _frozen(0.5 * (P + P.T))
+            x, P = _frozen(x_prior), _frozen(kernel.propagate(step.F, P_prev, step.Q))
             for z, r in step.meas:
                 # Re-fused without the gate: each passed it when it was first applied.
                 x, P, _, _ = _kalman(x, P, z, r, math.inf)

@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-from sim.magnetics import actuation_jacobian, gamma
+from sim.magnetics import gamma, linearization_single
 from sim.params import Params
 from sim.plant_model import CapsuleBody
 
@@ -21,7 +22,6 @@ _ZERO33 = np.zeros((3, 3))
 #: predicted with the exact modelled force), where a few percent go unnoticed.
 JACOBIAN_REUSE_M = 0.002
 _COS_REUSE = math.cos(0.01)
-_EYE3 = np.eye(3)
 
 
 class ModelAcceleration:
@@ -60,42 +60,66 @@ class ModelAcceleration:
         by O(1) per radian of dipole turn (1 % at 10 mrad); the J_F call is the model's main cost.
         """
         at = self._jac_at
-        if at is None or float(np.sum((rel - at) ** 2)) > JACOBIAN_REUSE_M**2:
-            self._da_dp = (
-                actuation_jacobian(rel, self.magnet_dipole, self._ma, self._mc)[:3, :3] / self._mass
-            )
+        if at is None or _moved_sq(rel, at) > JACOBIAN_REUSE_M**2:
+            j_f, _, _ = linearization_single(rel, self.magnet_dipole, self._gamma)
+            self._da_dp = j_f[:3, :3] / self._mass
             self._jac_at = rel.copy()
             self._jac_dipole = self.magnet_dipole.copy()
         return self._da_dp
 
     def aligned_force(self, p_m: np.ndarray) -> np.ndarray:
-        """Eq. (8) on one configuration, scalar arithmetic [N]."""
-        p0, p1, p2 = p_m.tolist()
-        m0, m1, m2 = self.magnet_dipole.tolist()
-        r = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-        x0, x1, x2 = p0 / r, p1 / r, p2 / r
-        c = m0 * x0 + m1 * x1 + m2 * x2
-        k = self._gamma / (r**4 * math.sqrt(1.0 + 3.0 * c * c))
-        e = 1.0 + 4.0 * c * c
-        return np.array([k * (c * m0 - e * x0), k * (c * m1 - e * x1), k * (c * m2 - e * x2)])
+        """Eq. (8) on one configuration [N]."""
+        return _aligned_force(p_m, self.magnet_dipole, self._gamma)
 
     def __call__(self, p: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # Scalar arithmetic where numpy's per-call overhead would dominate 3-vectors.
         rel = p - self.magnet_position_m
-        r0, r1, r2 = rel.tolist()
-        v0, v1, v2 = v.tolist()
-        r = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-        speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        if not (math.isfinite(r) and 0.02 < r < 2.0 and speed < 1.0):
+        a, da_dv, ok = _acceleration(
+            rel, v, self.magnet_dipole, self._gamma, self._fw, self._mass, self._c1, self._c2
+        )
+        if not ok:
             # A wild estimate (far outside the model's domain): predict without the magnet
             # rather than overflow; the next accepted measurement corrects it.
             return np.array([0.0, 0.0, self._fw / self._mass]), _ZERO33, _ZERO33
-        force = self.aligned_force(rel)
-        force[2] += self._fw
-        drag_k = self._c1 + self._c2 * speed
-        inv_m = 1.0 / self._mass
-        a = (force - drag_k * v) * inv_m
-        da_dv = (-drag_k * inv_m) * _EYE3
-        if speed > 1e-12:
-            da_dv = da_dv - (self._c2 * inv_m / speed) * np.outer(v, v)
         return a, self._force_jacobian(rel), da_dv
+
+
+def _moved_sq(a: np.ndarray, b: np.ndarray) -> float:
+    d = a - b
+    return float(d.dot(d))
+
+
+# Compiled (numba): the filter calls the model several times a control tick, and in CPython
+# its 3-vector arithmetic costs ≈ 10 µs a call.
+
+
+@njit(cache=True)
+def _aligned_force(p, m, gamma_n_m4):
+    """Eq. (8) at relative position ``p`` ≠ 0 [m] for the unit dipole ``m`` [N]."""
+    r = math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+    x = p / r
+    c = m[0] * x[0] + m[1] * x[1] + m[2] * x[2]
+    k = gamma_n_m4 / (r**4 * math.sqrt(1.0 + 3.0 * c * c))
+    return k * (c * m - (1.0 + 4.0 * c * c) * x)
+
+
+@njit(cache=True)
+def _acceleration(rel, v, m, gamma_n_m4, weight_n, mass_kg, c1, c2):
+    """``(a, ∂a/∂v, ok)``: (aligned force + weight − drag) / mass; ok = False off the domain."""
+    r = math.sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2])
+    speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if not (math.isfinite(r) and 0.02 < r < 2.0 and speed < 1.0):
+        return np.zeros(3), np.zeros((3, 3)), False
+    force = _aligned_force(rel, m, gamma_n_m4)
+    force[2] += weight_n
+    drag_k = c1 + c2 * speed
+    inv_m = 1.0 / mass_kg
+    a = (force - drag_k * v) * inv_m
+    da_dv = np.zeros((3, 3))
+    for i in range(3):
+        da_dv[i, i] = -drag_k * inv_m
+    if speed > 1e-12:
+        k = c2 * inv_m / speed
+        for i in range(3):
+            for j in range(3):
+                da_dv[i, j] -= k * v[i] * v[j]
+    return a, da_dv, True
