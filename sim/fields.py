@@ -126,6 +126,40 @@ class MagnetState:
         object.__setattr__(self, "_ma", ma)
         object.__setattr__(self, "_wrist", tuple(tuple(row) for row in w.tolist()))
 
+    @classmethod
+    def between(cls, a: MagnetState, b: MagnetState, s: float) -> MagnetState:
+        """The pose a fraction ``s`` ∈ [0, 1] of the way from ``a`` to ``b``: positions
+        interpolated linearly, the dipole too and then renormalized.
+
+        Built without re-checking (a convex combination of checked states is finite): the
+        simulation interpolates the moving magnet several times a control tick.
+        """
+        if s >= 1.0:
+            return b
+        if s <= 0.0:
+            return a
+        m = [x + s * (y - x) for x, y in zip(a._ma, b._ma, strict=True)]
+        norm = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+        if norm < 0.5 or len(a._wrist) != len(b._wrist):
+            # Nearly opposite dipoles (a 180° flip within one tick), or different wrists:
+            # no meaningful midpoint; take the nearer end.
+            return a if s < 0.5 else b
+        pa = tuple(x + s * (y - x) for x, y in zip(a._pa, b._pa, strict=True))
+        ma = (m[0] / norm, m[1] / norm, m[2] / norm)
+        wrist = tuple(
+            tuple(x + s * (y - x) for x, y in zip(ra, rb, strict=True))
+            for ra, rb in zip(a._wrist, b._wrist, strict=True)
+        )
+        state = object.__new__(cls)
+        arrays = (np.array(pa), np.array(ma), np.array(wrist).reshape(-1, 3))
+        for name, arr in zip(("position_m", "dipole", "wrist_points_m"), arrays, strict=True):
+            arr.setflags(write=False)
+            object.__setattr__(state, name, arr)
+        object.__setattr__(state, "_pa", pa)
+        object.__setattr__(state, "_ma", ma)
+        object.__setattr__(state, "_wrist", wrist)
+        return state
+
 
 def _checked_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
     """A fresh finite float array of ``shape`` (−1: any count of rows), else a typed error."""

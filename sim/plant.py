@@ -227,6 +227,11 @@ class CapsulePlant:
         )
 
     @property
+    def position_m(self) -> np.ndarray:
+        """The capsule's centre p_c [m] (what :attr:`state` holds, without building it)."""
+        return self._s[:3].copy()
+
+    @property
     def last_force_n(self) -> Wrench:
         """Forces [N] of the last substep by origin (world frame), for the console's arrows."""
         fm, _, ext, drag, _, contact, _ = self._last.reshape(7, 3).copy()

@@ -36,18 +36,6 @@ from sim.servo import JointServo
 DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def _interpolate(a: MagnetState, b: MagnetState, s: float) -> MagnetState:
-    """Magnet pose a fraction ``s`` of the way from ``a`` to ``b`` (lerp, dipole renormalized)."""
-    if s >= 1.0:
-        return b
-    dipole = a.dipole + s * (b.dipole - a.dipole)
-    return MagnetState(
-        a.position_m + s * (b.position_m - a.position_m),
-        dipole / np.linalg.norm(dipole),
-        a.wrist_points_m + s * (b.wrist_points_m - a.wrist_points_m),
-    )
-
-
 class LocalizationStatus(StrEnum):
     OK = "ok"
     LOST = "lost"
@@ -287,9 +275,9 @@ class Simulation:
             k += steps
             self._t = t0 + k * dt
             if moving and k % every == 0:
-                self._magnet = _interpolate(start, end, k / n)
+                self._magnet = MagnetState.between(start, end, k / n)
             if self._t + 1e-9 >= sensor.next_sample_s:
-                sensor.sample(self._t, self.plant.state.position_m)
+                sensor.sample(self._t, self.plant.position_m)
             for meas in sensor.deliver(self._t):
                 self._fuse(meas)
         self._magnet = end

@@ -322,3 +322,24 @@ def test_typed_errors(fields, state) -> None:
         DistortedField(26.2, (-1e-4,))
     with pytest.raises(OutOfRangeError):
         CylinderField(26.2, 0.03, -0.03)
+
+
+def test_between_interpolates_and_renormalizes() -> None:
+    a = MagnetState(np.array([0.4, 0.0, 0.1]), np.array([0.0, 0.0, -1.0]), np.zeros((2, 3)))
+    b = MagnetState(
+        np.array([0.5, 0.1, 0.2]), np.array([1.0, 0.0, 0.0]), np.array([[1.0, 0, 0], [0, 1, 0]])
+    )
+    mid = MagnetState.between(a, b, 0.25)
+    np.testing.assert_allclose(mid.position_m, [0.425, 0.025, 0.125], atol=1e-15)
+    expected = np.array([0.25, 0.0, -0.75]) / np.hypot(0.25, 0.75)
+    np.testing.assert_allclose(mid.dipole, expected, atol=1e-15)
+    np.testing.assert_allclose(mid.wrist_points_m, [[0.25, 0, 0], [0, 0.25, 0]], atol=1e-15)
+    # The same state as the checked constructor builds, and as frozen.
+    checked = MagnetState(mid.position_m, mid.dipole, mid.wrist_points_m)
+    assert mid._pa == checked._pa and mid._ma == checked._ma and mid._wrist == checked._wrist
+    assert not mid.position_m.flags.writeable and not mid.wrist_points_m.flags.writeable
+    assert MagnetState.between(a, b, 0.0) is a and MagnetState.between(a, b, 1.0) is b
+    # Opposite dipoles have no midpoint: the nearer end.
+    flip = MagnetState(a.position_m, -a.dipole, a.wrist_points_m)
+    assert MagnetState.between(a, flip, 0.4) is a
+    assert MagnetState.between(a, flip, 0.6) is flip

@@ -77,6 +77,10 @@ def test_force_balance_at_the_dipole_equilibrium(plant, params) -> None:
     assert np.linalg.norm(forces.total) < 1e-12
     plant.step(ms, 499)
     np.testing.assert_allclose(plant.state.position_m, pc, atol=1e-6)
+    # The cheap accessor agrees with the full state, and is a copy.
+    np.testing.assert_array_equal(plant.position_m, plant.state.position_m)
+    plant.position_m[0] = 99.0
+    assert plant.state.position_m[0] != 99.0
 
 
 def test_lifts_off_the_floor_and_hovers_for_a_while(plant, params) -> None:
