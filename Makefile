@@ -36,6 +36,7 @@ report: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	$(PY) -m sim.warmup
 	$(PY) -m pytest
 
 lint: $(STAMP)

@@ -101,6 +101,7 @@ def _window(text: str) -> tuple[float, float]:
 def _simulation(args: argparse.Namespace):
     # Imported here: loading the arm model and the physics takes a second; --help should not.
     from sim.simulation import Simulation, SimulationConfig
+    from sim.warmup import warm_up
 
     config = SimulationConfig(seed=args.seed)
     if args.field:
@@ -114,7 +115,10 @@ def _simulation(args: argparse.Namespace):
         sensor["outages"] = tuple(args.outage)
     if sensor:
         config = replace(config, sensor=replace(config.sensor, **sensor))
-    return Simulation(config=config)
+    sim = Simulation(config=config)
+    # Compile or load the numba kernels now, not in the first ticks of the real-time loop.
+    log.info("compiled kernels ready in %.1f s", warm_up(sim.params, sim.arm))
+    return sim
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -71,14 +71,15 @@ def solve_core(A, B, b, c, r, rank_rtol, rank_atol):
     v0_norm = _norm(z)  # ‖B⁺c‖ (V is orthogonal)
     rho_sq = r * r - v0_norm * v0_norm  # (28)
     if rho_sq < 0.0:
-        v = np.dot(z * (r / v0_norm), Vt[:p])
+        v = np.dot(z * (r / v0_norm), np.ascontiguousarray(Vt[:p]))
         return _bounded(v, r), INFEASIBLE_BALL, 0.0, s
 
     AV = np.dot(A, Vt.T)  # A in B's right-singular basis: first p columns on B⁺c, the rest on k
     M = np.ascontiguousarray(AV[:, p:])  # AN of (29)
+    AV_p = np.ascontiguousarray(AV[:, :p])
     if not np.isfinite(M).all():  # A is finite, so only an overflow; LAPACK would hang on inf
         return np.zeros(n), OVERFLOW, 0.0, s
-    d = b - np.dot(AV[:, :p], z)  # b − A B⁺c
+    d = b - np.dot(AV_p, z)  # b − A B⁺c
     # AN = P Σ Qᵀ gives both (AN)⁺ for (31) and the eigen-decomposition (AN)ᵀAN = Q Σ² Qᵀ
     # that complete diagonalization needs, more accurately than eigh of (AN)ᵀAN would.
     P, sigma, Qt = np.linalg.svd(M)
