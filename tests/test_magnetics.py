@@ -84,6 +84,17 @@ class TestActuationJacobian:
         )
         np.testing.assert_allclose(batched.reshape(64, 6, 6), single, rtol=1e-12, atol=1e-18)
 
+    def test_fused_linearization_returns_eq8_force_and_eq7_heading(self) -> None:
+        ps, ms = random_configs(seed=7, n=64)
+        g0 = mg.gamma(MA, MC)
+        for p, m in zip(ps, ms, strict=True):
+            j_f, f_m, h_hat = mg.linearization_single(p, m, g0)
+            np.testing.assert_allclose(j_f, mg.actuation_jacobian(p, m, MA, MC), rtol=1e-12)
+            np.testing.assert_allclose(f_m, mg.aligned_force(p, m, MA, MC), rtol=1e-12)
+            np.testing.assert_allclose(h_hat, mg.aligned_heading(p, m), rtol=1e-12, atol=1e-15)
+        with pytest.raises(ZeroVectorError):
+            mg.linearization_single(np.zeros(3), ms[0], g0)
+
     def test_appendix_c_eq43_as_printed_fails_finite_differences(self) -> None:
         """Documents the typo: ∂f/∂p of eq. (43), chained as in eq. (42), is not J_F's F_p."""
         ps, ms = random_configs(seed=4, n=20)
