@@ -169,18 +169,21 @@ def _norm(v: np.ndarray) -> float:
 
 def heading_step(current: np.ndarray, wanted: np.ndarray, max_step_rad: float) -> np.ndarray:
     """Tangent vector at ``current`` toward ``wanted`` with length min(angle, max_step) [rad]."""
-    cos = float(np.clip(current @ wanted, -1.0, 1.0))
-    tangent = wanted - cos * current
-    t_norm = _norm(tangent)
+    c0, c1, c2 = current.tolist()
+    w0, w1, w2 = wanted.tolist()
+    cos = min(1.0, max(-1.0, c0 * w0 + c1 * w1 + c2 * w2))
+    t0, t1, t2 = w0 - cos * c0, w1 - cos * c1, w2 - cos * c2
+    t_norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
     angle = math.atan2(t_norm, cos)
     if t_norm < 1e-12:
         if cos > 0:
             return np.zeros(3)
         # Opposite headings: any tangent direction; pick one deterministically.
-        helper = np.array([1.0, 0.0, 0.0]) if abs(current[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        tangent = np.cross(current, helper)
-        t_norm = _norm(tangent)
-    return tangent * (min(angle, max_step_rad) / t_norm)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(c0) < 0.9 else np.array([0.0, 1.0, 0.0])
+        t0, t1, t2 = np.cross(current, helper).tolist()
+        t_norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    k = min(angle, max_step_rad) / t_norm
+    return np.array((t0 * k, t1 * k, t2 * k))
 
 
 def constrained_joint_step(
@@ -242,8 +245,14 @@ class CapsuleController:
         self._set_weights()
 
     def _set_weights(self) -> None:
-        self._w_inv = 1.0 / np.asarray(self.config.weights, dtype=float)
+        cfg = self.config
+        self._w_inv = 1.0 / np.asarray(cfg.weights, dtype=float)
         self._unweighted = bool(np.all(self._w_inv == 1.0))
+        # The limits _limit enforces, as floats: [rad] with the margin, [rad] per tick.
+        margin = cfg.joint_margin_rad
+        self._q_lo = (self.arm.q_lower_rad + margin).tolist()
+        self._q_hi = (self.arm.q_upper_rad - margin).tolist()
+        self._dq_cap = (self.arm.qd_max_rad_s * cfg.period_s).tolist()
 
     def reconfigure(self, **changes: object) -> None:
         """Replace some settings (validated); the integral state is kept."""
@@ -353,17 +362,25 @@ class CapsuleController:
     ) -> tuple[np.ndarray, bool]:
         """Keep joints inside their limits (lock those that would cross, re-solve) and speeds."""
         limited = False
-        margin = self.config.joint_margin_rad
-        lo, hi = self.arm.q_lower_rad + margin, self.arm.q_upper_rad - margin
-        crossing = ((q + dq) < lo) & (dq < 0) | ((q + dq) > hi) & (dq > 0)
-        if crossing.any():
+        q_list, dq_list = q.tolist(), dq.tolist()
+        crossing = [
+            (qi + di < lo and di < 0.0) or (qi + di > hi and di > 0.0)
+            for qi, di, lo, hi in zip(q_list, dq_list, self._q_lo, self._q_hi, strict=True)
+        ]
+        if any(crossing):
             limited = True
             dq, _ = constrained_joint_step(
-                jac, delta_f, delta_h, self._w_inv, self.config.r_step_rad, locked=crossing
+                jac,
+                delta_f,
+                delta_h,
+                self._w_inv,
+                self.config.r_step_rad,
+                locked=np.array(crossing),
             )
+            lo, hi = np.array(self._q_lo), np.array(self._q_hi)
             dq = np.clip(q + dq, np.minimum(lo, q), np.maximum(hi, q)) - q
-        speed_cap = self.arm.qd_max_rad_s * self.config.period_s
-        ratio = float(np.max(np.abs(dq) / speed_cap))
+            dq_list = dq.tolist()
+        ratio = max(abs(di) / cap for di, cap in zip(dq_list, self._dq_cap, strict=True))
         if ratio > 1.0:
             limited = True
             dq = dq / ratio
