@@ -90,17 +90,44 @@ def simplify(mesh: trimesh.Trimesh, cell_m: float) -> trimesh.Trimesh:
     """A coarser copy of ``mesh`` by vertex clustering on a grid of ``cell_m`` [m].
 
     The UR5's visual meshes have 96 k triangles; a browser rendering in software (SwiftShader,
-    no GPU) then manages about 10 frames per second and its page stops responding. Clustering
-    at 6 mm keeps the silhouette and the materials with about 14 k triangles. (Quadric
-    decimation would look better but needs a compiled extra; this is numpy only.)
+    no GPU) spends its frame time on them. Each grid cell's vertices become one, placed where
+    it best fits the planes of their faces (the cell's quadric error minimum, Lindstrom's
+    "out-of-core simplification"), so edges and flat faces stay sharp even with coarse cells:
+    at 10 mm about 7 k triangles keep the arm's silhouette. (Quadric decimation would look
+    better still but needs a compiled extra; this is numpy only.)
     """
-    keys = np.floor(mesh.vertices / cell_m).astype(np.int64)
+    vertices_in = np.asarray(mesh.vertices, dtype=float)
+    faces_in = np.asarray(mesh.faces)
+    keys = np.floor(vertices_in / cell_m).astype(np.int64)
     _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
-    vertices = np.zeros((counts.size, 3))
-    np.add.at(vertices, inverse, mesh.vertices)
-    vertices /= counts[:, None]
-    faces = inverse[mesh.faces]
+    n = counts.size
+    mean = np.zeros((n, 3))
+    np.add.at(mean, inverse, vertices_in)
+    mean /= counts[:, None]
+    # Sum, per cell, the quadrics (n nᵀ, n d) of the planes of the faces at its vertices,
+    # weighted by face area; then solve for the point nearest those planes, regularized
+    # toward the cell's mean (flat or degenerate cells stay at their mean).
+    tri = vertices_in[faces_in]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    normal = cross / np.where(area2 > 0, area2, 1.0)[:, None]
+    offset = -np.einsum("ij,ij->i", normal, tri[:, 0])
+    a_face = normal[:, :, None] * normal[:, None, :] * area2[:, None, None]
+    b_face = normal * (offset * area2)[:, None]
+    a_cell = np.zeros((n, 3, 3))
+    b_cell = np.zeros((n, 3))
+    for corner in range(3):
+        np.add.at(a_cell, inverse[faces_in[:, corner]], a_face)
+        np.add.at(b_cell, inverse[faces_in[:, corner]], b_face)
+    scale = np.trace(a_cell, axis1=1, axis2=2)[:, None, None]
+    reg = 1e-3 * np.where(scale > 0, scale, 1.0) * np.eye(3)
+    rhs = -b_cell + np.einsum("nij,nj->ni", reg, mean)
+    vertices = np.linalg.solve(a_cell + reg, rhs[:, :, None])[:, :, 0]
+    # A cell's point stays within about its cell (an ill-conditioned fit must not fly off).
+    far = np.linalg.norm(vertices - mean, axis=1) > cell_m
+    vertices[far] = mean[far]
+    faces = inverse[faces_in]
     keep = (
         (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     )
@@ -113,7 +140,7 @@ def simplify(mesh: trimesh.Trimesh, cell_m: float) -> trimesh.Trimesh:
     return out
 
 
-MESH_CELL_M = 0.006
+MESH_CELL_M = 0.010
 """Vertex clustering cell of the arm's display meshes [m] (0 keeps the full meshes)."""
 
 

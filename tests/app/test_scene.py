@@ -42,6 +42,17 @@ def test_simplify_keeps_the_bounds() -> None:
     np.testing.assert_allclose(coarse.bounds, sphere.bounds, atol=0.01)
 
 
+def test_simplify_keeps_edges_and_faces_sharp() -> None:
+    # A finely meshed cube, clustered coarsely: each cell's vertex sits on the cube's surface
+    # (its corners and edges included), not inside it as the cell's mean would.
+    cube = trimesh.creation.box(extents=(0.1, 0.1, 0.1)).subdivide().subdivide().subdivide()
+    coarse = simplify(cube, 0.03)
+    assert len(coarse.faces) < len(cube.faces) / 4
+    depth = 0.05 - np.abs(coarse.vertices).max(axis=1)  # distance inside the surface
+    assert np.abs(depth).max() < 1e-4
+    np.testing.assert_allclose(coarse.bounds, cube.bounds, atol=1e-4)
+
+
 def test_fov_cone_has_the_camera_angle() -> None:
     cone = fov_cone(0.012, CAMERA_FOV_DEG, 0.025)
     apex = cone.vertices[np.argmin(cone.vertices[:, 2])]
