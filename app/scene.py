@@ -256,13 +256,15 @@ class ConsoleScene:
 
         scene = server.scene
         scene.set_up_direction("+z")
-        # No shadow maps: they double the cost of each frame, and in software rendering
-        # (SwiftShader, headless browsers) the frame rate is what keeps the page responsive.
-        scene.configure_default_lights(cast_shadow=False)
-        # Nor the image-based lighting of the default environment map (same reason): the
-        # default lights alone, with a hemisphere light to keep the shaded sides readable.
+        # Lighting sized for software rendering (SwiftShader, headless browsers), where each
+        # frame's cost is what limits the page: no shadow maps (they double it), no
+        # image-based lighting of an environment map, and one directional light instead of
+        # viser's default two (every lit pixel pays for each), with a hemisphere light to
+        # keep the shaded sides readable.
+        scene.configure_default_lights(enabled=False, cast_shadow=False)
         scene.configure_environment_map(None)
-        scene.add_light_hemisphere("/light/sky", intensity=1.2)
+        scene.add_light_directional("/light/key", intensity=2.8, position=(0.3, -0.6, 1.0))
+        scene.add_light_hemisphere("/light/sky", intensity=1.5)
         self._add_environment()
         self.urdf = ViserUrdf(
             server, urdf if urdf is not None else load_urdf(params), root_node_name="/arm"
@@ -307,7 +309,9 @@ class ConsoleScene:
             dimensions=tuple(size),
             position=tuple(centre),
             opacity=0.12,
-            side="double",
+            # Front faces only: the box is convex, so they cover it from any side, and a
+            # double-sided translucent box is drawn twice over a large part of the view.
+            side="front",
             cast_shadow=False,
             receive_shadow=False,
         )
@@ -373,8 +377,10 @@ class ConsoleScene:
     def _capsule_mesh(self) -> trimesh.Trimesh:
         cap = self.params.capsule
         radius = cap.diameter_m / 2
+        # 512 triangles: smooth at the size it is seen, and drawn three times (true pose and
+        # two ghosts), so it counts in software rendering.
         return trimesh.creation.capsule(
-            height=cap.length_m - 2 * radius, radius=radius, count=[24, 24]
+            height=cap.length_m - 2 * radius, radius=radius, count=[16, 16]
         )
 
     def _add_capsules(self) -> None:
@@ -386,7 +392,7 @@ class ConsoleScene:
         # The true capsule: body, a nose marking the camera end, heading arrow and FOV cone.
         self.capsule = scene.add_frame("/capsule", show_axes=False)
         scene.add_mesh_simple("/capsule/body", body.vertices, body.faces, color=Colors.CAPSULE)
-        nose = trimesh.creation.icosphere(subdivisions=2, radius=cap.diameter_m * 0.3)
+        nose = trimesh.creation.icosphere(subdivisions=1, radius=cap.diameter_m * 0.3)
         nose.apply_translation([0.0, 0.0, tip - cap.diameter_m * 0.2])
         scene.add_mesh_simple("/capsule/nose", nose.vertices, nose.faces, color=Colors.CAPSULE_NOSE)
         scene.add_arrows(
@@ -463,8 +469,7 @@ class ConsoleScene:
         centre = np.asarray(self.params.scene.tank_center_m)
         client.camera.up_direction = (0.0, 0.0, 1.0)
         client.camera.position = tuple(centre + np.array([0.17, -0.30, 0.07]))
-        # Aimed right of the tank so that the tank stays clear of the control panel.
-        client.camera.look_at = tuple(centre + np.array([0.05, 0.03, 0.08]))
+        client.camera.look_at = tuple(centre + np.array([0.02, 0.0, 0.08]))
 
     # ---------------------------------------------------------------------------------------
     # Target gizmo
