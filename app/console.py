@@ -78,6 +78,10 @@ class Console:
         self.slow_period_s = 1.0 / slow_hz
         self.plot_period_s = 1.0 / plot_hz
         server.gui.configure_theme(control_width="large", show_logo=False, show_share_button=False)
+        # The panel docked beside the 3D view rather than floating over it: the browser then
+        # renders only the visible part of the scene (in software rendering every pixel
+        # counts), and nothing of the scene hides under the panel.
+        server.gui.main_panel.dock_right()
         self.scene = ConsoleScene(server, params)
         self.scene.on_target_drag(self._on_target_drag)
         self.jfa_overlay = JfaOverlay(server, params)
