@@ -93,7 +93,7 @@ def simplify(mesh: trimesh.Trimesh, cell_m: float) -> trimesh.Trimesh:
     no GPU) spends its frame time on them. Each grid cell's vertices become one, placed where
     it best fits the planes of their faces (the cell's quadric error minimum, Lindstrom's
     "out-of-core simplification"), so edges and flat faces stay sharp even with coarse cells:
-    at 10 mm about 7 k triangles keep the arm's silhouette. (Quadric decimation would look
+    at 12 mm about 5 k triangles keep the arm's silhouette. (Quadric decimation would look
     better still but needs a compiled extra; this is numpy only.)
     """
     vertices_in = np.asarray(mesh.vertices, dtype=float)
@@ -140,7 +140,7 @@ def simplify(mesh: trimesh.Trimesh, cell_m: float) -> trimesh.Trimesh:
     return out
 
 
-MESH_CELL_M = 0.010
+MESH_CELL_M = 0.012
 """Vertex clustering cell of the arm's display meshes [m] (0 keeps the full meshes)."""
 
 

@@ -32,7 +32,7 @@ def urdf(params: Params):
 def test_urdf_meshes_resolve_and_are_simplified(urdf, params: Params) -> None:
     assert len(urdf.actuated_joint_names) == 6
     faces = sum(len(g.faces) for g in urdf.scene.geometry.values())
-    assert 5_000 < faces < 25_000  # the full visual meshes have about 96 k
+    assert 3_000 < faces < 10_000  # the full visual meshes have about 96 k
 
 
 def test_simplify_keeps_the_bounds() -> None:
