@@ -11,7 +11,7 @@ A line stops when it reaches the magnet (inside ``stop_radius_m`` of its centre)
 points repeat its end, which gives zero-length (invisible) segments, so the number of segments
 is fixed and the viser node can be updated in place.
 
-The defaults (25 lines, 12 mm steps, 650 segments) are sized for browsers without a GPU: the
+The defaults (25 lines, 15 mm steps, 500 segments) are sized for browsers without a GPU: the
 browser's cost of fat lines grows with their number of segments, and in software rendering
 (SwiftShader) 2000 segments halve the page's frame rate.
 """
@@ -40,8 +40,8 @@ class FieldLineSettings:
 
     ring_radii_m: tuple[float, ...] = (0.01, 0.024)
     ring_counts: tuple[int, ...] = (8, 16)
-    step_m: float = 0.012
-    n_steps: int = 13
+    step_m: float = 0.015
+    n_steps: int = 10
     stop_radius_m: float = 0.03
 
     @property

@@ -179,7 +179,7 @@ def fov_cone(tip_z_m: float, fov_deg: float, slant_m: float) -> trimesh.Trimesh:
     """An open cone, apex at ``(0, 0, tip_z_m)``, opening along +z with full angle ``fov_deg``."""
     half = math.radians(fov_deg / 2.0)
     height, radius = slant_m * math.cos(half), slant_m * math.sin(half)
-    cone = trimesh.creation.cone(radius=radius, height=height, sections=48)
+    cone = trimesh.creation.cone(radius=radius, height=height, sections=24)
     # trimesh's cone has its base at z = 0 and apex at z = height: flip it to open forward.
     cone.apply_transform(trimesh.transformations.rotation_matrix(math.pi, [1.0, 0.0, 0.0]))
     cone.apply_translation([0.0, 0.0, tip_z_m + height])
