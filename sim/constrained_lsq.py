@@ -75,8 +75,9 @@ class StepSolution:
         v: The step v = W δq, shape (n,); ‖v‖ ≤ r up to one rounding (≤ r (1 + 1e-15)).
         status: The branch taken (see :class:`StepStatus`).
         multiplier: μ ≥ 0, the Lagrange multiplier of ‖v‖² ≤ r² for the cost (23), so that
-            (NᵀAᵀAN + μI) k = NᵀAᵀ(b − AB⁺c). Zero unless the status is TRUST_REGION; +inf in
-            the degenerate TRUST_REGION case ρ = 0 exactly (‖B⁺c‖ = r: no finite μ exists).
+            (NᵀAᵀAN + (λ + μ)I) k = NᵀAᵀ(b − AB⁺c), λ the damping. Zero unless the status
+            is TRUST_REGION; +inf in the degenerate TRUST_REGION case ρ = 0 exactly
+            (‖B⁺c‖ = r: no finite μ exists).
         heading_sacrificed: True exactly when the status is not UNCONSTRAINED, i.e. the heading
             cost was not minimized freely over the force-consistent steps: either the bound r
             cut the heading correction short (TRUST_REGION), or the force could not be met
@@ -133,8 +134,13 @@ def solve_step(
     *,
     rank_rtol: float = RANK_RTOL,
     rank_atol: float = 0.0,
+    damping: float = 0.0,
 ) -> StepSolution:
     """Solve (23)–(25): minimize ‖A v − b‖² subject to B v = c and ‖v‖ ≤ r.
+
+    With ``damping`` λ > 0 the cost is ‖A v − b‖² + λ ‖v‖² (damped least squares on the
+    heading task; λ = 0 is the paper's problem). On B v = c, ‖v‖² = ‖B⁺c‖² + ‖k‖², so the
+    damping only shrinks the null-space part k: the force equality is met exactly either way.
 
     Steps (the paper's sec. 2.2): v = B⁺c + N k (26) with N from the SVD of B; the bound
     becomes ‖k‖² ≤ ρ² = r² − ‖B⁺c‖² (28)/(30); k* = (AN)⁺(b − A B⁺c) (31) gives v of (32)
@@ -155,11 +161,12 @@ def solve_step(
         B: (p, n) force rows with n ≥ p + 1; c: (p,) desired force change (equality (24)).
         r: Bound on ‖v‖ (25), > 0.
         rank_rtol, rank_atol: Rank tolerances on σ_min(B), relative to σ_max(B) and absolute.
+        damping: λ ≥ 0 (dimension of A², per unit of v²).
 
     Raises:
         ShapeError: inconsistent shapes, or n < p + 1.
         NonFiniteError: NaN or infinity in an argument, or an overflow on the way.
-        OutOfRangeError: r ≤ 0, or a negative or non-finite tolerance.
+        OutOfRangeError: r ≤ 0, or a negative or non-finite tolerance or damping.
     """
     A = _matrix("A", A, None)
     m, n = A.shape
@@ -174,7 +181,11 @@ def solve_step(
         raise OutOfRangeError("rank_rtol", rank_rtol, "a finite number ≥ 0")
     if not 0.0 <= rank_atol < math.inf:
         raise OutOfRangeError("rank_atol", rank_atol, "a finite number ≥ 0")
-    return solve_step_unchecked(A, B, b, c, r, rank_rtol=rank_rtol, rank_atol=rank_atol)
+    if not 0.0 <= damping < math.inf:
+        raise OutOfRangeError("damping", damping, "a finite number ≥ 0")
+    return solve_step_unchecked(
+        A, B, b, c, r, rank_rtol=rank_rtol, rank_atol=rank_atol, damping=damping
+    )
 
 
 def solve_step_unchecked(
@@ -186,17 +197,20 @@ def solve_step_unchecked(
     *,
     rank_rtol: float = RANK_RTOL,
     rank_atol: float = 0.0,
+    damping: float = 0.0,
 ) -> StepSolution:
     """:func:`solve_step` without its input checks, for callers that build the problem.
 
     A (m, n) and B (p, n) must be finite float64 arrays with n ≥ p + 1, b (m,) and c (p,)
-    finite float64 vectors, r > 0 and the tolerances finite and ≥ 0. The controller's inputs
-    are products of checked Jacobians; the checks would cost it ~5 µs a tick.
+    finite float64 vectors, r > 0, and the tolerances and the damping finite and ≥ 0. The
+    controller's inputs are products of checked Jacobians; the checks would cost it ~5 µs.
 
     Raises:
         NonFiniteError: an overflow on the way (A·N too large).
     """
-    v, code, mu, s = kernel.solve_core(A, B, b, c, float(r), float(rank_rtol), float(rank_atol))
+    v, code, mu, s = kernel.solve_core(
+        A, B, b, c, float(r), float(rank_rtol), float(rank_atol), float(damping)
+    )
     if code == kernel.OVERFLOW:
         raise NonFiniteError("A", A, "entries small enough that A·N does not overflow")
     status = _STATUS[code]

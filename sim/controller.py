@@ -79,6 +79,14 @@ class ControllerConfig:
         max_force_change_n: Cap on ‖δf_d‖ per tick [N]: keeps the step in the linear regime.
         max_heading_step_rad: Cap on ‖δh_d‖ per tick [rad].
         joint_margin_rad: Joints stop this far from their position limits [rad].
+        heading_damping: λ of the damped heading cost ‖A v − b‖² + λ ‖v‖² (see
+            :func:`sim.constrained_lsq.solve_step`; 0 = the paper's exact minimization). The
+            heading is reached through the null space of the force rows, which at the hover
+            moves it by only ≈ 0.15 rad per rad of joint motion; undamped, the step cancels
+            every heading change that the noisy force corrections cause, and the wrist then
+            moves at the bound r all the time (≈ 57°/s RMS at 0.5 mm noise). λ = 0.3 cuts
+            that to ≈ 15°/s with the same position error, for ≈ 0.5–1° more heading error
+            (measured on the hover and the experiments).
     """
 
     control_rate_hz: float = 25.0
@@ -94,6 +102,7 @@ class ControllerConfig:
     max_force_change_n: float = 0.25e-3
     max_heading_step_rad: float = math.radians(2.0)
     joint_margin_rad: float = 0.02
+    heading_damping: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("control_rate_hz", "r_rad_s", "max_force_change_n", "max_heading_step_rad"):
@@ -109,6 +118,7 @@ class ControllerConfig:
             "max_force_n",
             "integral_limit_n",
             "joint_margin_rad",
+            "heading_damping",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
@@ -193,8 +203,11 @@ def constrained_joint_step(
     w_inv: np.ndarray,
     r_step_rad: float,
     locked: np.ndarray | None = None,
+    damping: float = 0.0,
 ) -> tuple[np.ndarray, StepSolution]:
     """δq solving (20)–(22) for one linearization; joints in ``locked`` do not move.
+
+    ``damping``: λ of the damped heading cost (:attr:`ControllerConfig.heading_damping`).
 
     Works on v = W δq: A = ∂h/∂q W⁻¹, B = (∂f/∂q / ‖f_m‖) W⁻¹, c = δf_d / ‖f_m‖, b = δh_d.
     Scaling the force rows leaves the solution unchanged and makes B nondimensional.
@@ -205,7 +218,7 @@ def constrained_joint_step(
     b = jac.j_fa[:3] * (scale * cols)
     c = delta_f_n * scale
     # The inputs are products of checked Jacobians and vectors built here: skip the checks.
-    sol = solve_step_unchecked(a, b, delta_h, c, r_step_rad)
+    sol = solve_step_unchecked(a, b, delta_h, c, r_step_rad, damping=damping)
     if sol.status in (StepStatus.INFEASIBLE_BALL, StepStatus.RANK_DEFICIENT):
         sol = replace(sol, v=best_force_step(b, c, r_step_rad))
     return sol.v * cols, sol
@@ -328,7 +341,9 @@ class CapsuleController:
         if df_norm > cfg.max_force_change_n:
             delta_f *= cfg.max_force_change_n / df_norm
         delta_h = heading_step(h_model, h_target, cfg.max_heading_step_rad)
-        dq, sol = constrained_joint_step(jac, delta_f, delta_h, self._w_inv, cfg.r_step_rad)
+        dq, sol = constrained_joint_step(
+            jac, delta_f, delta_h, self._w_inv, cfg.r_step_rad, damping=cfg.heading_damping
+        )
         # w is defined on the unweighted B; with W = I the solver's SVD of B already gives it.
         w = (
             float(np.prod(sol.b_singular_values))
@@ -376,6 +391,7 @@ class CapsuleController:
                 self._w_inv,
                 self.config.r_step_rad,
                 locked=np.array(crossing),
+                damping=self.config.heading_damping,
             )
             lo, hi = np.array(self._q_lo), np.array(self._q_hi)
             dq = np.clip(q + dq, np.minimum(lo, q), np.maximum(hi, q)) - q

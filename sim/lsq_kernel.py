@@ -45,10 +45,12 @@ def _norm(x):
 
 
 @njit(cache=True)
-def solve_core(A, B, b, c, r, rank_rtol, rank_atol):
-    """minimize ‖A v − b‖² s.t. B v = c, ‖v‖ ≤ r; returns ``(v, status, μ, σ(B))``.
+def solve_core(A, B, b, c, r, rank_rtol, rank_atol, damping):
+    """minimize ‖A v − b‖² + damping ‖v‖² s.t. B v = c, ‖v‖ ≤ r: ``(v, status, μ, σ(B))``.
 
     Inputs as :func:`sim.constrained_lsq.solve_step_unchecked` requires (finite, consistent).
+    On B v = c, ‖v‖² = ‖B⁺c‖² + ‖k‖², so the damping adds ``damping`` to every eigenvalue of
+    the subproblem's Hessian (AN)ᵀAN.
     """
     m, n = A.shape
     p = B.shape[0]
@@ -87,14 +89,14 @@ def solve_core(A, B, b, c, r, rank_rtol, rank_atol):
     k = n - p
     cut = max(m, k) * _EPS * sigma[0]
     y_free = np.zeros(k)  # Qᵀk* of (31)
-    lam = np.zeros(k)  # eigenvalues of (AN)ᵀAN (0 past rows(A) and below the cut)
+    lam = np.full(k, damping)  # eigenvalues of (AN)ᵀAN + damping·I (σ below the cut count 0)
     g = np.zeros(k)  # Qᵀ(AN)ᵀd
     for i in range(sigma.size):
         si = sigma[i]
         if si > cut:
-            y_free[i] = e[i] / si
-            lam[i] = si * si
+            lam[i] += si * si
             g[i] = si * e[i]
+            y_free[i] = g[i] / lam[i]
     free_norm = _norm(y_free)
     if free_norm * free_norm <= rho_sq:
         y, mu, status = y_free, 0.0, UNCONSTRAINED

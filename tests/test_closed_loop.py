@@ -121,3 +121,31 @@ def test_accepted_jogs_keep_w_above_ninety_percent_of_the_threshold(params, arm,
         for _ in range(25 * 2):
             sim.step_control()
             assert sim.snapshot().w >= 0.9 * 12.0
+
+
+def test_heading_damping_keeps_the_wrist_calm_under_localization_noise(params, arm) -> None:
+    """At the hover with 0.5 mm noise the undamped step (the paper's) spends the whole bound
+    cancelling heading changes the noisy force corrections cause; the damped one does not,
+    and tracks position as well."""
+    from dataclasses import replace
+
+    from sim.controller import ControllerConfig
+
+    default = ControllerConfig().heading_damping
+    results = {}
+    for damping in (0.0, default):
+        ctl = replace(ControllerConfig(), heading_damping=damping)
+        sim = Simulation(params, SimulationConfig(seed=4, controller=ctl), arm=arm)
+        for _ in range(25 * 15):
+            sim.step_control()
+        speeds, errors = [], []
+        for _ in range(25 * 10):
+            sim.step_control()
+            speeds.append(sim.servo.qd_rad_s.copy())
+            errors.append(error_mm(sim))
+        wrist_rms = np.degrees(np.sqrt(np.mean(np.square(speeds), axis=0)))[3:5].max()
+        results[damping] = (wrist_rms, float(np.mean(errors)))
+    (calm, err_damped), (busy, err_paper) = results[default], results[0.0]
+    print({k: (round(s, 1), round(e, 2)) for k, (s, e) in results.items()})
+    assert busy > 40.0 and calm < busy / 2.5, results
+    assert err_damped < 0.6 and err_damped < err_paper + 0.1, results

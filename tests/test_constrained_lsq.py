@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -159,6 +160,53 @@ def test_trust_region_active_matches_scipy():
         assert np.linalg.norm(sol.v) == pytest.approx(r, rel=1e-12)  # (30) holds with equality
         assert_kkt(sol, A, B, b, c)
         assert_matches_reference(sol, A, B, b, c, r, rng)
+
+
+def damped_reference(A, B, b, c, r, lam, rng) -> float:
+    """Best SLSQP value of ‖A v − b‖² + λ‖v‖² on B v = c, ‖v‖ ≤ r (several starts)."""
+    n = A.shape[1]
+    constraints = [
+        {"type": "eq", "fun": lambda v: B @ v - c, "jac": lambda v: B},
+        {"type": "ineq", "fun": lambda v: np.array([r * r - v @ v]), "jac": lambda v: -2 * v[None]},
+    ]
+    best = None
+    v_eq = np.linalg.pinv(B) @ c
+    for x0 in (v_eq, np.zeros(n), rng.normal(size=n) * r / np.sqrt(n)):
+        res = minimize(
+            lambda v: float(np.sum((A @ v - b) ** 2) + lam * v @ v),
+            x0,
+            jac=lambda v: 2 * A.T @ (A @ v - b) + 2 * lam * v,
+            constraints=constraints,
+            method="SLSQP",
+            options={"ftol": 1e-15, "maxiter": 1000},
+        )
+        v = res.x
+        feasible = np.linalg.norm(B @ v - c) <= EQ_TOL * (1 + np.linalg.norm(c))
+        if feasible and v @ v <= r * r * (1 + 1e-9) and (best is None or res.fun < best):
+            best = res.fun
+    assert best is not None
+    return best
+
+
+@pytest.mark.parametrize("lam", [0.01, 0.3, 3.0])
+def test_damped_heading_cost_matches_scipy(lam):
+    """damping λ: minimize ‖A v − b‖² + λ‖v‖² on B v = c, ‖v‖ ≤ r; force still met exactly."""
+    rng = np.random.default_rng(21)
+    statuses = set()
+    for _ in range(60):
+        A, B, b, c = random_problem(rng)
+        v0, k, _ = free_solution(A, B, b, c)
+        r = float(np.linalg.norm(v0) + rng.uniform(0.05, 2.0) * np.linalg.norm(k))
+        sol = solve_step(A, B, b, c, r, damping=lam)
+        statuses.add(sol.status)
+        check_solution(sol, A, B, b, c, r)
+        assert sol.equality_residual <= EQ_TOL
+        ours = sol.cost + lam * float(sol.v @ sol.v)
+        ref = damped_reference(A, B, b, c, r, lam, rng)
+        assert abs(ours - ref) <= COST_RTOL * abs(ref) + COST_ATOL, (ours, ref)
+        # Damping shrinks the null-space part: never a longer step than undamped.
+        assert np.linalg.norm(sol.v) <= np.linalg.norm(solve_step(A, B, b, c, r).v) * (1 + 1e-12)
+    assert statuses == {StepStatus.UNCONSTRAINED, StepStatus.TRUST_REGION}
 
 
 def test_hard_case_geometry_matches_scipy():
@@ -440,6 +488,14 @@ def test_bad_shape_raises(name, value):
 def test_non_positive_bound_raises(r):
     with pytest.raises(OutOfRangeError):
         solve_step(**{**good_inputs(), "r": r})
+
+
+def test_bad_damping_raises():
+    A, B, b, c = random_problem(np.random.default_rng(5))
+    for bad in (-1e-3, math.inf, math.nan):
+        with pytest.raises(OutOfRangeError) as info:
+            solve_step(A, B, b, c, 1.0, damping=bad)
+        assert info.value.argument == "damping"
 
 
 def test_bad_bound_and_tolerances_raise():
