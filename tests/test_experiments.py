@@ -30,6 +30,9 @@ def test_heading_experiment_writes_metrics_and_plots(tmp_path: Path) -> None:
     for key in KEYS:
         assert key in metrics
     assert len(metrics["joint_speed_max_rad_s"]) == 6
+    rms, peak = metrics["joint_speed_rms_rad_s"], metrics["joint_speed_max_rad_s"]
+    assert len(rms) == 6 and all(0.0 <= a <= b for a, b in zip(rms, peak, strict=True))
+    assert metrics["settings"]["heading_damping"] == 0.3  # the controller's default
     assert metrics["settings"]["localization_hz"] == 60.0
     assert metrics["settings"]["field_model"] == "dipole"
     assert metrics["sim_seconds"] >= 20.0  # the 20 s turn and its tail

@@ -49,6 +49,7 @@ def run_metrics(log: RunLog, wall_seconds: float) -> dict[str, float | list[floa
         "w_mean": float(a["w"].mean()),
         "heading_sacrificed_fraction": float(np.mean(a["sacrificed"])),
         "joint_speed_max_rad_s": np.abs(a["qd_rad_s"]).max(axis=0).tolist(),
+        "joint_speed_rms_rad_s": np.sqrt(np.mean(np.square(a["qd_rad_s"]), axis=0)).tolist(),
         "sim_seconds": sim_s,
         "wall_seconds": wall_seconds,
         "realtime_factor": sim_s / wall_seconds if wall_seconds > 0 else math.inf,

@@ -32,6 +32,8 @@ class RunSettings:
         seed: Seed of the noise.
         control_rate_hz: Arm update rate [Hz].
         r_rad_s: The step bound r [rad/s], or None for the controller's default.
+        heading_damping: λ of the damped heading cost, or None for the controller's default
+            (0 = the paper's exact minimization).
         settle_s: Time to lift off and settle before the maneuver [s].
         tail_s: Time logged after the maneuver's end [s].
     """
@@ -42,6 +44,7 @@ class RunSettings:
     seed: int = 0
     control_rate_hz: float = 25.0
     r_rad_s: float | None = None
+    heading_damping: float | None = None
     settle_s: float = 20.0
     tail_s: float = 2.0
 
@@ -50,12 +53,22 @@ def simulation_for(settings: RunSettings, params: Params | None = None, arm=None
     config = SimulationConfig(
         field_model=settings.field_model,
         sensor=SensorConfig(rate_hz=settings.localization_hz, noise_std_m=settings.noise_std_m),
-        controller=ControllerConfig(control_rate_hz=settings.control_rate_hz)
-        if settings.r_rad_s is None
-        else ControllerConfig(control_rate_hz=settings.control_rate_hz, r_rad_s=settings.r_rad_s),
+        controller=_controller_config(settings),
         seed=settings.seed,
     )
     return Simulation(params or load_params(), config, arm=arm)
+
+
+def _controller_config(settings: RunSettings) -> ControllerConfig:
+    overrides = {
+        name: value
+        for name, value in (
+            ("r_rad_s", settings.r_rad_s),
+            ("heading_damping", settings.heading_damping),
+        )
+        if value is not None
+    }
+    return ControllerConfig(control_rate_hz=settings.control_rate_hz, **overrides)
 
 
 def run_maneuver(

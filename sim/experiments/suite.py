@@ -49,13 +49,19 @@ def variants(name: str) -> list[Variant]:
 
 #: The paper's bound for its singularity experiments (Fig. 14: r = 60°/s).
 PAPER_R_RAD_S = math.radians(60.0)
+#: ... and its exact heading minimization: the damped cost would keep the weighted joint far
+#: below r / w3, where Fig. 14 shows it truncated at the bound.
+PAPER_HEADING_DAMPING = 0.0
 
 
 def run_experiment(name: str, out: Path, settings: RunSettings) -> dict:
     """Run every variant of ``name``; write PNGs and return the metrics (also per variant)."""
     out.mkdir(parents=True, exist_ok=True)
-    if name.startswith("singular") and settings.r_rad_s is None:
-        settings = replace(settings, r_rad_s=PAPER_R_RAD_S)
+    if name.startswith("singular"):
+        if settings.r_rad_s is None:
+            settings = replace(settings, r_rad_s=PAPER_R_RAD_S)
+        if settings.heading_damping is None:
+            settings = replace(settings, heading_damping=PAPER_HEADING_DAMPING)
     logs: dict[str, RunLog] = {}
     per_run: dict[str, dict] = {}
     wall_total = 0.0
@@ -92,6 +98,9 @@ def run_experiment(name: str, out: Path, settings: RunSettings) -> dict:
             "r_deg_s": math.degrees(
                 settings.r_rad_s if settings.r_rad_s is not None else ControllerConfig().r_rad_s
             ),
+            "heading_damping": settings.heading_damping
+            if settings.heading_damping is not None
+            else ControllerConfig().heading_damping,
         },
     )
     if singular:

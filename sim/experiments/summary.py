@@ -35,17 +35,18 @@ def summary_markdown(results: dict[str, dict], rcm: dict[float, dict], settings)
     lines += ["", "## Every experiment", ""]
     lines += [
         "| experiment | run | mean [mm] | std [mm] | max [mm] | heading mean [°] | w min | "
-        "J3 max [°/s] | sim s | wall s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "J3 max [°/s] | wrist RMS [°/s] | sim s | wall s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, m in results.items():
         for label, r in m["runs"].items():
             j3 = math.degrees(r["joint_speed_max_rad_s"][3])
+            wrist = math.degrees(max(r["joint_speed_rms_rad_s"][3:]))  # the busiest wrist joint
             lines.append(
                 f"| {name} | {label} | {_f(r['position_error_mm_mean'])} | "
                 f"{_f(r['position_error_mm_std'])} | {_f(r['position_error_mm_max'])} | "
                 f"{_f(r['heading_error_deg_mean'], 1)} | {_f(r['w_min'], 2)} | {_f(j3, 1)} | "
-                f"{_f(r['sim_seconds'], 0)} | {_f(r['wall_seconds'], 1)} |"
+                f"{_f(wrist, 1)} | {_f(r['sim_seconds'], 0)} | {_f(r['wall_seconds'], 1)} |"
             )
     lev = results.get("singular-levitate")
     if lev:
