@@ -29,8 +29,9 @@ NORM_RTOL = 1e-12
 # --- independent helpers (numpy/scipy only, nothing from the module under test) -------------
 
 
-def reference(A, B, b, c, r, rng, n_starts=3):
-    """Best feasible SLSQP solution of (23)–(25) (tight tolerances) over several starts."""
+def reference(A, B, b, c, r, rng, n_starts=3, lam=0.0):
+    """Best feasible SLSQP value of (23)–(25) (tight tolerances) over several starts; with
+    ``lam`` > 0 of the damped cost ‖A v − b‖² + lam ‖v‖²."""
     n = A.shape[1]
     constraints = [
         {"type": "eq", "fun": lambda v: B @ v - c, "jac": lambda v: B},
@@ -42,9 +43,9 @@ def reference(A, B, b, c, r, rng, n_starts=3):
     best = None
     for x0 in starts:
         res = minimize(
-            lambda v: float(np.sum((A @ v - b) ** 2)),
+            lambda v: float(np.sum((A @ v - b) ** 2) + lam * v @ v),
             x0,
-            jac=lambda v: 2 * A.T @ (A @ v - b),
+            jac=lambda v: 2 * A.T @ (A @ v - b) + 2 * lam * v,
             constraints=constraints,
             method="SLSQP",
             options={"ftol": 1e-15, "maxiter": 1000},
@@ -162,32 +163,6 @@ def test_trust_region_active_matches_scipy():
         assert_matches_reference(sol, A, B, b, c, r, rng)
 
 
-def damped_reference(A, B, b, c, r, lam, rng) -> float:
-    """Best SLSQP value of ‖A v − b‖² + λ‖v‖² on B v = c, ‖v‖ ≤ r (several starts)."""
-    n = A.shape[1]
-    constraints = [
-        {"type": "eq", "fun": lambda v: B @ v - c, "jac": lambda v: B},
-        {"type": "ineq", "fun": lambda v: np.array([r * r - v @ v]), "jac": lambda v: -2 * v[None]},
-    ]
-    best = None
-    v_eq = np.linalg.pinv(B) @ c
-    for x0 in (v_eq, np.zeros(n), rng.normal(size=n) * r / np.sqrt(n)):
-        res = minimize(
-            lambda v: float(np.sum((A @ v - b) ** 2) + lam * v @ v),
-            x0,
-            jac=lambda v: 2 * A.T @ (A @ v - b) + 2 * lam * v,
-            constraints=constraints,
-            method="SLSQP",
-            options={"ftol": 1e-15, "maxiter": 1000},
-        )
-        v = res.x
-        feasible = np.linalg.norm(B @ v - c) <= EQ_TOL * (1 + np.linalg.norm(c))
-        if feasible and v @ v <= r * r * (1 + 1e-9) and (best is None or res.fun < best):
-            best = res.fun
-    assert best is not None
-    return best
-
-
 @pytest.mark.parametrize("lam", [0.01, 0.3, 3.0])
 def test_damped_heading_cost_matches_scipy(lam):
     """damping λ: minimize ‖A v − b‖² + λ‖v‖² on B v = c, ‖v‖ ≤ r; force still met exactly."""
@@ -202,7 +177,7 @@ def test_damped_heading_cost_matches_scipy(lam):
         check_solution(sol, A, B, b, c, r)
         assert sol.equality_residual <= EQ_TOL
         ours = sol.cost + lam * float(sol.v @ sol.v)
-        ref = damped_reference(A, B, b, c, r, lam, rng)
+        ref = reference(A, B, b, c, r, rng, lam=lam)
         assert abs(ours - ref) <= COST_RTOL * abs(ref) + COST_ATOL, (ours, ref)
         # Damping shrinks the null-space part: never a longer step than undamped.
         assert np.linalg.norm(sol.v) <= np.linalg.norm(solve_step(A, B, b, c, r).v) * (1 + 1e-12)
