@@ -405,6 +405,9 @@ class Panel:
             "W heading", (1.0, 1.0, 1.0), min=(1e-3,) * 3, step=0.1
         )
         self.r_bound = gui.add_number("Step bound r", 1.0, min=1e-3, step=0.05)
+        self.heading_damping = gui.add_number(
+            "Heading damping λ", 0.3, min=0.0, step=0.05, hint="0 = the paper's exact step"
+        )
         for name, handle in (
             ("localization_hz", self.loc_rate),
             ("noise_std_m", self.loc_noise),
@@ -412,6 +415,7 @@ class Panel:
             ("weights", self.weights_force),
             ("weights", self.weights_heading),
             ("r", self.r_bound),
+            ("heading_damping", self.heading_damping),
         ):
             handle.on_update(self._marker(name))
         self.apply_settings = gui.add_button("Apply settings", icon=viser.Icon.CHECK)
@@ -447,6 +451,8 @@ class Panel:
             )
         if "r" in self._dirty_settings:
             settings["r"] = float(self.r_bound.value)
+        if "heading_damping" in self._dirty_settings:
+            settings["heading_damping"] = float(self.heading_damping.value)
         self._dirty_settings.clear()
         if settings:
             self.actions.config(tab_id, **settings)
@@ -667,6 +673,8 @@ class Panel:
             self.weights_heading.value = tuple(round(x, 4) for x in s.weights[3:])
         if s.r is not None and "r" not in dirty:
             self.r_bound.value = round(float(s.r), 4)
+        if s.heading_damping is not None and "heading_damping" not in dirty:
+            self.heading_damping.value = round(float(s.heading_damping), 4)
 
     def update_plots(self) -> None:
         """Send the 30 s histories to the plots (a few Hz)."""

@@ -352,6 +352,8 @@ class CommandHandler:
             controller["weights"] = tuple(float(x) for x in cmd.weights)
         if cmd.r is not None:
             controller["r_rad_s"] = float(cmd.r)
+        if cmd.heading_damping is not None:
+            controller["heading_damping"] = float(cmd.heading_damping)
         if controller:
             changes["controller"] = replace(cfg.controller, **controller)
         if cmd.field_model is not None:

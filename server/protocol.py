@@ -361,9 +361,20 @@ class ConfigCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields
     r: Positive | None = None
     """Bound r of eq. (22) as a rate [rad/s] (> 0): each control tick allows
     ‖W δq‖ ≤ r / control rate."""
+    heading_damping: NonNegative | None = None
+    """λ of the damped heading cost ‖A v − b‖² + λ ‖v‖² (>= 0; 0 = the paper's exact
+    minimization)."""
 
 
-CONFIG_SETTINGS = ("w_threshold", "localization_hz", "noise_std_m", "field_model", "weights", "r")
+CONFIG_SETTINGS = (
+    "w_threshold",
+    "localization_hz",
+    "noise_std_m",
+    "field_model",
+    "weights",
+    "r",
+    "heading_damping",
+)
 """The settings a :class:`ConfigCommand` may carry."""
 
 
@@ -577,6 +588,8 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Current diagonal of the weight matrix W, null when not sent."""
     r: float | None = None
     """Current bound r of eq. (22) as a rate [rad/s], null when not sent."""
+    heading_damping: float | None = None
+    """Current λ of the damped heading cost, null when not sent."""
 
 
 # --------------------------------------------------------------------------------------------

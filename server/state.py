@@ -82,6 +82,7 @@ def build_state(
         q_upper=v6(sim.arm.q_upper_rad),
         weights=v6(sim.controller.config.weights),
         r=float(cfg.controller.r_rad_s),
+        heading_damping=float(cfg.controller.heading_damping),
     )
 
 

@@ -202,6 +202,11 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     assert op.cmd("config", weights=[1, 1, 1, 2, 1, 1], r=0.9).accepted
     s = op.wait_state(lambda s: s.weights == (1, 1, 1, 2, 1, 1))
     assert s.r == 0.9
+    assert s.heading_damping == 0.3  # the controller's default
+    assert op.cmd("config", heading_damping=0.0).accepted  # the paper's exact step
+    op.wait_state(lambda s: s.heading_damping == 0.0)
+    negative = op.cmd("config", heading_damping=-0.1)
+    assert not negative.accepted and "heading_damping" in negative.reason
     assert op.cmd("config", field_model="dipole").accepted
     op.wait_state(lambda s: s.field_model == proto.FieldModelName.DIPOLE)
     bad = op.cmd("config", localization_hz=5000.0)
@@ -213,7 +218,7 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     assert op.latest().localization.rate_hz == 60.0  # the refused change changed nothing
     assert op.cmd(
         "config", w_threshold=2.0, localization_hz=90.0, noise_std_m=0.0005,
-        weights=[1] * 6, r=math.radians(60.0), field_model="distorted",
+        weights=[1] * 6, r=math.radians(60.0), field_model="distorted", heading_damping=0.3,
     ).accepted  # fmt: skip
     settle(op, 3.0)
     op.wait_state(levitating, 30.0)
