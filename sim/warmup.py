@@ -17,7 +17,7 @@ import numpy as np
 
 from sim.arm import ArmMagnet
 from sim.constrained_lsq import minimize_on_sphere, solve_step
-from sim.fields import FieldModel
+from sim.fields import FieldModel, make_field
 from sim.gate import JogFrame, JogKind
 from sim.localization import SensorConfig
 from sim.params import Params, load_params
@@ -42,6 +42,9 @@ def warm_up(params: Params | None = None, arm: ArmMagnet | None = None) -> float
         for _ in range(TICKS if model is FieldModel.DISTORTED else 1):
             sim.step_control()
     sim.gate_jog(JogKind.POSITION, JogFrame.WORLD, np.array([0.0, 0.0, 0.001]))
+    # The point-dipole wrench on floats (tests and tools call it outside the plant's kernel).
+    field = make_field(FieldModel.DIPOLE, params)
+    field.force_torque_fast(sim.magnet, *(sim.magnet.position_m + [0.0, 0.0, -0.2]), 0, 0, 0.1)
     # The solver's other branches (the controller rarely takes them).
     rng = np.random.default_rng(0)
     A, B = rng.standard_normal((3, 6)), rng.standard_normal((3, 6))
