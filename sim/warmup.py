@@ -44,7 +44,7 @@ def warm_up(params: Params | None = None, arm: ArmMagnet | None = None) -> float
     sim.gate_jog(JogKind.POSITION, JogFrame.WORLD, np.array([0.0, 0.0, 0.001]))
     # The point-dipole wrench on floats (tests and tools call it outside the plant's kernel).
     field = make_field(FieldModel.DIPOLE, params)
-    field.force_torque_fast(sim.magnet, *(sim.magnet.position_m + [0.0, 0.0, -0.2]), 0, 0, 0.1)
+    field.force_torque_fast(sim.magnet, *(sim.magnet.position_m + [0.0, 0.0, -0.2]), 0.0, 0.0, 0.1)
     # The solver's other branches (the controller rarely takes them).
     rng = np.random.default_rng(0)
     A, B = rng.standard_normal((3, 6)), rng.standard_normal((3, 6))
