@@ -109,28 +109,6 @@ def aligned_force(
     return g0 / (r[..., None] ** 4 * n) * (c * m - (1.0 + 4.0 * c**2) * p_hat)
 
 
-def aligned_force_and_heading_single(
-    p: np.ndarray, m_a_hat: np.ndarray, gamma_n_m4: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Eqs. (8) and (7) on one configuration, scalar arithmetic, no input checks.
-
-    For hot paths whose inputs are already validated (the controller, the estimator): the
-    checked :func:`aligned_force` costs ~25 µs on a 3-vector, this ~3 µs.
-    """
-    p0, p1, p2 = p.tolist()
-    m0, m1, m2 = m_a_hat.tolist()
-    r = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    x0, x1, x2 = p0 / r, p1 / r, p2 / r
-    c = m0 * x0 + m1 * x1 + m2 * x2
-    n = math.sqrt(1.0 + 3.0 * c * c)
-    k = gamma_n_m4 / (r**4 * n)
-    e = 1.0 + 4.0 * c * c
-    force = np.array([k * (c * m0 - e * x0), k * (c * m1 - e * x1), k * (c * m2 - e * x2)])
-    c3 = 3.0 * c
-    heading = np.array([(c3 * x0 - m0) / n, (c3 * x1 - m1) / n, (c3 * x2 - m2) / n])
-    return force, heading
-
-
 def actuation_map(
     p: np.ndarray,
     m_a_hat: np.ndarray,

@@ -17,7 +17,6 @@ from sim.magnetics import gamma, linearization_single
 from sim.params import Params
 from sim.validation import vector3
 
-_FORCE_ROWS = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])[:, None]
 #: blkdiag(−I, I) of eq. (13) as column signs of J_A's rows: moving the magnet by δp_a moves
 #: p = p_c − p_a by −δp_a.
 _SIGNS = np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0])[:, None]
@@ -52,7 +51,8 @@ class SystemJacobians:
         """J̃_FA (6×6), eq. (18): force rows divided by ‖f_m‖, position rows of J_A divided by
         ‖p‖ (so the same J_F columns multiplied by ‖p‖ cancel). Its force rows are the B of
         w = sqrt(det(B Bᵀ)), eq. (34)."""
-        return self.j_fa * (1.0 + _FORCE_ROWS * (1.0 / self.f_m_norm_n - 1.0))
+        inv = 1.0 / self.f_m_norm_n
+        return self.j_fa * np.array([inv, inv, inv, 1.0, 1.0, 1.0])[:, None]
 
 
 def system_jacobians(
