@@ -255,9 +255,9 @@ class CapsuleController:
         self._integral_n = np.zeros(3)
         self._v_filtered = np.zeros(3)
         self._f_w = params.capsule.apparent_weight_vector_n
-        self._set_weights()
+        self._derive_from_config()
 
-    def _set_weights(self) -> None:
+    def _derive_from_config(self) -> None:
         cfg = self.config
         self._w_inv = 1.0 / np.asarray(cfg.weights, dtype=float)
         self._unweighted = bool(np.all(self._w_inv == 1.0))
@@ -270,7 +270,7 @@ class CapsuleController:
     def reconfigure(self, **changes: object) -> None:
         """Replace some settings (validated); the integral state is kept."""
         self.config = replace(self.config, **changes)
-        self._set_weights()
+        self._derive_from_config()
 
     def reset(self) -> None:
         """Forget the integral and filter states (new session, after e-stop)."""
