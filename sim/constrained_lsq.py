@@ -118,11 +118,13 @@ def singularity_metric(B: object) -> float:
     The product avoids forming B Bᵀ, which squares the condition number (det can then come
     out slightly negative). w = 0 when B has more rows than columns.
     """
-    B = matrix("B", B, (None, None))
+    B = _matrix("B", B, None)
     rows, cols = B.shape
     if rows > cols:
         return 0.0
-    return float(np.prod(np.linalg.svd(B, compute_uv=False)))
+    if rows == 0:
+        return 1.0  # the empty product
+    return float(kernel.singular_value_product(np.ascontiguousarray(B)))
 
 
 def solve_step(
@@ -183,6 +185,9 @@ def solve_step(
         raise OutOfRangeError("rank_atol", rank_atol, "a finite number ≥ 0")
     if not 0.0 <= damping < math.inf:
         raise OutOfRangeError("damping", damping, "a finite number ≥ 0")
+    # Fresh C-ordered, writable copies: the compiled kernel then meets one argument type
+    # whatever the caller passed (views, Fortran order, read-only arrays), and compiles once.
+    A, B, b, c = (np.array(x, dtype=np.float64, order="C") for x in (A, B, b, c))
     return solve_step_unchecked(
         A, B, b, c, r, rank_rtol=rank_rtol, rank_atol=rank_atol, damping=damping
     )

@@ -113,6 +113,12 @@ def solve_core(A, B, b, c, r, rank_rtol, rank_atol, damping):
 
 
 @njit(cache=True)
+def singular_value_product(B):
+    """Π σ_i(B): w = sqrt(det(B Bᵀ)) of eq. (34) for B with no more rows than columns."""
+    return np.prod(np.linalg.svd(B)[1])
+
+
+@njit(cache=True)
 def _bounded(v, r):
     """``v`` with ‖v‖ ≤ r enforced against rounding."""
     norm_sq = np.dot(v, v)
