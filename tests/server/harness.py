@@ -1,7 +1,7 @@
 """Helpers for the backend tests: the real ``python -m server`` as a subprocess, and clients.
 
-Every backend listens on a free loopback port, multicast scouting off (server.zenoh_config);
-every client connects there.
+Every backend listens on a free loopback port with the settings of server.zenoh_config (no
+multicast scouting); every client connects there.
 """
 
 from __future__ import annotations
