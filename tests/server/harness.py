@@ -1,7 +1,7 @@
 """Helpers for the backend tests: the real ``python -m server`` as a subprocess, and clients.
 
-Every backend listens on a free loopback port with the settings of server.zenoh_config (no
-multicast scouting); every client connects there.
+Every backend listens on a free loopback port with the settings of server.zenoh_config, and
+every client dials that port; multicast scouting is disabled.
 """
 
 from __future__ import annotations
