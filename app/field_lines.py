@@ -11,9 +11,10 @@ A line stops when it reaches the magnet (inside ``stop_radius_m`` of its centre)
 points repeat its end, which gives zero-length (invisible) segments, so the number of segments
 is fixed and the viser node can be updated in place.
 
-The defaults (25 lines, 15 mm steps, 500 segments) are sized for browsers without a GPU: the
+The defaults (25 lines, 20 mm steps, 350 segments) are sized for browsers without a GPU: the
 browser's cost of fat lines grows with their number of segments, and in software rendering
-(SwiftShader) 2000 segments halve the page's frame rate.
+(SwiftShader) 2000 segments halve the page's frame rate; going from 500 to 350 raised the
+page's state rate from ≈ 20 to ≈ 22–25 per second.
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ class FieldLineSettings:
 
     ring_radii_m: tuple[float, ...] = (0.01, 0.024)
     ring_counts: tuple[int, ...] = (8, 16)
-    step_m: float = 0.015
-    n_steps: int = 10
+    step_m: float = 0.02
+    n_steps: int = 7
     stop_radius_m: float = 0.03
 
     @property
