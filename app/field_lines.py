@@ -3,7 +3,8 @@
 Lines start from seeds on rings around the capsule, in the plane perpendicular to the local
 field (so the bundle is a tube the capsule sits in), and are integrated both ways along the
 unit field direction with classical RK4, all lines at once: one batched
-:func:`sim.magnetics.dipole_field` call per RK stage. The point-dipole model is the controller's
+:func:`sim.magnetics.dipole.dipole_field` call per RK stage. The point-dipole model is the
+controller's
 own; the truth field the backend may simulate (cylinder, distorted) differs slightly, which the
 console cannot see anyway (it only receives messages).
 
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.magnetics import dipole_field
+from sim.magnetics.dipole import dipole_field
 
 
 @dataclass(frozen=True)

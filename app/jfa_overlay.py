@@ -53,7 +53,7 @@ class SliceData:
 
 @functools.cache
 def _worker_model():
-    from sim.arm import ArmMagnet
+    from sim.arm.model import ArmMagnet
     from sim.params import load_params
 
     params = load_params()

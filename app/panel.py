@@ -29,7 +29,7 @@ from app.bus import ConnectionStatus
 from app.history import History
 from app.scene import FORCE_SCALE_M_PER_N, Colors, hex_color
 from server import protocol as proto
-from sim.maneuvers import ManeuverName
+from sim.scenario.maneuvers import ManeuverName
 
 REFUSAL_LOG_LENGTH = 8
 """The panel lists this many of the latest refusals."""

@@ -26,7 +26,7 @@ from viser.extras import ViserUrdf
 
 from app import field_lines
 from server import protocol as proto
-from sim.arm import robot_data_dir
+from sim.arm.model import robot_data_dir
 from sim.frames import quaternion_z_to
 from sim.params import Params
 

@@ -7,13 +7,17 @@ import time
 import numpy as np
 
 from bench.timing import median_us
-from sim.arm import ArmMagnet
-from sim.controller import CapsuleController, constrained_joint_step, heading_step
+from sim.arm.model import ArmMagnet
+from sim.arm.system import system_jacobians
+from sim.controller.capsule_controller import (
+    CapsuleController,
+    constrained_joint_step,
+    heading_step,
+)
 from sim.experiments.runner import RunSettings, simulation_for
-from sim.fields import FieldModel
 from sim.params import load_params
-from sim.presets import hover_configuration, make_maneuver
-from sim.system import system_jacobians
+from sim.plant.fields import FieldModel
+from sim.scenario.presets import hover_configuration, make_maneuver
 
 
 def run() -> dict[str, float]:

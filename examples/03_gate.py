@@ -11,10 +11,10 @@ import math
 
 import numpy as np
 
-from sim.arm import ArmMagnet
+from sim.arm.model import ArmMagnet
 from sim.gate import GateLimits, JogFrame, JogKind, gate_jog
 from sim.params import load_params
-from sim.presets import hover_configuration
+from sim.scenario.presets import hover_configuration
 
 params = load_params()
 arm = ArmMagnet(params)

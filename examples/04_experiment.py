@@ -5,7 +5,7 @@ python examples/04_experiment.py
 
 from sim.experiments.log import run_metrics
 from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
-from sim.presets import make_maneuver
+from sim.scenario.presets import make_maneuver
 
 settings = RunSettings(localization_hz=30.0, noise_std_m=0.0005, seed=0)
 sim = simulation_for(settings)

@@ -26,7 +26,7 @@ from server.loop import Pacing
 from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
 from sim.errors import MagcapError
-from sim.fields import FieldModel
+from sim.plant.fields import FieldModel
 
 log = logging.getLogger("server")
 

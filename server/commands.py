@@ -45,9 +45,9 @@ from server.protocol import CommandName, Event, ProtocolError, RejectCode, Reply
 from server.ratelimit import ClientRateLimiter
 from server.simlock import SimLock
 from sim.errors import InvalidInputError
-from sim.fields import FieldModel
 from sim.gate import GateCode, GateDecision
-from sim.presets import PresetState
+from sim.plant.fields import FieldModel
+from sim.scenario.presets import PresetState
 from sim.simulation import LocalizationStatus, Simulation
 
 log = logging.getLogger(__name__)

@@ -1,8 +1,9 @@
 """Builds preset maneuvers off the simulation lock, with an arm model of its own.
 
-:func:`sim.presets.make_maneuver` scans the wrist singularity for the singular presets (about
+:func:`sim.scenario.presets.make_maneuver` scans the wrist singularity for the singular presets
+(about
 0.5 s the first time, cached after). Running that under the simulation lock would stall the
-real-time loop, and the simulation's :class:`sim.arm.ArmMagnet` is not thread-safe (pinocchio
+real-time loop, and the simulation's :class:`sim.arm.model.ArmMagnet` is not thread-safe (pinocchio
 works in the model's shared ``data``), so this factory owns a second arm model and its own lock,
 and warms the cache in a background thread at start-up.
 """
@@ -12,11 +13,11 @@ from __future__ import annotations
 import logging
 import threading
 
-from sim.arm import ArmMagnet
+from sim.arm.model import ArmMagnet
 from sim.errors import InvalidInputError
-from sim.maneuvers import Maneuver, ManeuverName
 from sim.params import Params
-from sim.presets import find_singular_heading, make_maneuver
+from sim.scenario.maneuvers import Maneuver, ManeuverName
+from sim.scenario.presets import find_singular_heading, make_maneuver
 
 log = logging.getLogger(__name__)
 

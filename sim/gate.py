@@ -20,12 +20,12 @@ from enum import StrEnum
 
 import numpy as np
 
-from sim.arm import ArmMagnet
-from sim.constrained_lsq import singularity_metric
-from sim.controller import constrained_joint_step, heading_step
+from sim.arm.model import ArmMagnet
+from sim.arm.system import system_jacobians
+from sim.controller.capsule_controller import constrained_joint_step, heading_step
+from sim.controller.lsq import singularity_metric
 from sim.frames import capsule_frame, rotation_from_vector
 from sim.params import Params
-from sim.system import system_jacobians
 
 
 class JogKind(StrEnum):

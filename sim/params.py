@@ -74,7 +74,8 @@ class SceneParams:
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Water, drag and integration settings of the simulated capsule (see :mod:`sim.plant`)."""
+    """Water, drag and integration settings of the simulated capsule (see
+    :mod:`sim.plant.capsule`)."""
 
     water_density_kg_m3: float
     water_viscosity_pa_s: float
@@ -90,7 +91,7 @@ class PlantParams:
 
 @dataclass(frozen=True)
 class DistortionParams:
-    """Induced dipoles standing for the wrist's steel (see :mod:`sim.fields`).
+    """Induced dipoles standing for the wrist's steel (see :mod:`sim.plant.fields`).
 
     Each ``*_offset_m`` is a point in the named joint's frame (pinocchio ``data.oMi``) [m];
     each ``*_alpha_m3`` the effective susceptibility-volume α [m³] (induced m = α H).

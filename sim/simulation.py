@@ -19,19 +19,19 @@ from enum import StrEnum
 
 import numpy as np
 
-from sim.arm import ArmMagnet
-from sim.controller import CapsuleController, ControllerConfig, ControlStep
-from sim.ekf import CapsuleEKF, EKFConfig
-from sim.estimator_model import ModelAcceleration
-from sim.fields import FieldModel, MagnetState, magnet_state, make_field
+from sim.arm.model import ArmMagnet
+from sim.arm.servo import JointServo
+from sim.controller.capsule_controller import CapsuleController, ControllerConfig, ControlStep
+from sim.estimation.ekf import CapsuleEKF, EKFConfig
+from sim.estimation.estimator_model import ModelAcceleration
+from sim.estimation.localization import PositionSensor, SensorConfig
 from sim.gate import GateDecision, GateLimits, JogFrame, JogKind, gate_jog, gate_target, w_at
-from sim.localization import PositionSensor, SensorConfig
-from sim.magnetics import aligned_heading
-from sim.maneuvers import Maneuver
+from sim.magnetics.dipole import aligned_heading
 from sim.params import Params, load_params
-from sim.plant import CapsulePlant
-from sim.presets import PresetRunner, PresetState, hover_configuration
-from sim.servo import JointServo
+from sim.plant.capsule import CapsulePlant
+from sim.plant.fields import FieldModel, MagnetState, magnet_state, make_field
+from sim.scenario.maneuvers import Maneuver
+from sim.scenario.presets import PresetRunner, PresetState, hover_configuration
 
 DOWN = np.array([0.0, 0.0, -1.0])
 

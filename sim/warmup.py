@@ -1,8 +1,9 @@
 """Compile (or load from numba's cache) every compiled kernel, by running the real code paths.
 
-The kernels (:mod:`sim.plant_kernel`, :mod:`sim.lsq_kernel`, :mod:`sim.magnetics_kernel`,
-:mod:`sim.ekf_kernel`, :mod:`sim.estimator_model`) compile on first call, ≈ 20 s in all on
-this machine, then load from ``__pycache__`` in ≈ 1 s. A process that must answer in real time
+The kernels (:mod:`sim.plant.capsule_kernel`, :mod:`sim.controller.lsq_kernel`,
+:mod:`sim.magnetics.dipole_kernel`, :mod:`sim.estimation.ekf_kernel`,
+:mod:`sim.estimation.estimator_model`) compile on first call, ≈ 20 s in all on this machine, then
+load from ``__pycache__`` in ≈ 1 s. A process that must answer in real time
 (the backend) calls :func:`warm_up` before it declares itself ready; ``make test`` and
 ``make run`` call ``python -m sim.warmup`` first so that the processes they start all find a
 filled cache. Running the code paths, rather than listing signatures, compiles exactly the
@@ -15,12 +16,12 @@ import time
 
 import numpy as np
 
-from sim.arm import ArmMagnet
-from sim.constrained_lsq import minimize_on_sphere, solve_step
-from sim.fields import FieldModel, make_field
+from sim.arm.model import ArmMagnet
+from sim.controller.lsq import minimize_on_sphere, solve_step
+from sim.estimation.localization import SensorConfig
 from sim.gate import JogFrame, JogKind
-from sim.localization import SensorConfig
 from sim.params import Params, load_params
+from sim.plant.fields import FieldModel, make_field
 from sim.simulation import Simulation, SimulationConfig
 
 #: Control ticks per warm-up simulation: enough to lift off, fuse and replay measurements.

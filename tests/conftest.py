@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.arm import ArmMagnet
+from sim.arm.model import ArmMagnet
 from sim.params import Params, load_params
 
 

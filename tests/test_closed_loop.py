@@ -9,9 +9,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sim.fields import FieldModel
+from sim.estimation.localization import SensorConfig
 from sim.gate import GateLimits, JogFrame, JogKind
-from sim.localization import SensorConfig
+from sim.plant.fields import FieldModel
 from sim.simulation import LocalizationStatus, Simulation, SimulationConfig
 
 
@@ -129,7 +129,7 @@ def test_heading_damping_keeps_the_wrist_calm_under_localization_noise(params, a
     and tracks position as well."""
     from dataclasses import replace
 
-    from sim.controller import ControllerConfig
+    from sim.controller.capsule_controller import ControllerConfig
 
     default = ControllerConfig().heading_damping
     results = {}

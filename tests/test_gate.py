@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from sim.arm.ik import solve_magnet_ik
 from sim.gate import (
     GateCode,
     GateLimits,
@@ -17,8 +18,7 @@ from sim.gate import (
     gate_target,
     predict_holding_configuration,
 )
-from sim.ik import solve_magnet_ik
-from sim.magnetics import aligned_force, aligned_heading, equilibrium_distance
+from sim.magnetics.dipole import aligned_force, aligned_heading, equilibrium_distance
 
 
 @pytest.fixture(scope="module")

@@ -38,7 +38,7 @@ def _planes(args: argparse.Namespace) -> tuple[str, ...]:
 def _jfa_map(out: Path, args: argparse.Namespace) -> dict:
     from sim.analysis.jfa_map import jfa_report
     from sim.analysis.jfa_plot import plot_jfa
-    from sim.arm import ArmMagnet
+    from sim.arm.model import ArmMagnet
     from sim.params import load_params
 
     params = load_params()

@@ -26,9 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from sim.arm import ArmMagnet
-from sim.ik import solve_magnet_ik
-from sim.magnetics import actuator_heading, aligned_force, aligned_heading, equilibrium_distance
+from sim.arm.ik import solve_magnet_ik
+from sim.arm.model import ArmMagnet
+from sim.magnetics.dipole import (
+    actuator_heading,
+    aligned_force,
+    aligned_heading,
+    equilibrium_distance,
+)
 from sim.params import Params
 from sim.validation import positive_scalar, unit_vector3
 

@@ -1,6 +1,6 @@
 """Inverse kinematics over a grid of magnet poses, fast, for the jfa map (Figs. 3, 4).
 
-A multi-start IK (:func:`sim.ik.solve_magnet_ik`) at each of 10⁴ points would take minutes.
+A multi-start IK (:func:`sim.arm.ik.solve_magnet_ik`) at each of 10⁴ points would take minutes.
 Here each point starts from an already solved neighbour, where damped Gauss–Newton converges
 in about four steps; a point that does not converge within :data:`MAX_ITER` steps from its
 neighbours is left for a repair pass. The order:
@@ -32,9 +32,9 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 
 import numpy as np
 
-from sim.arm import ArmMagnet
+from sim.arm.model import ArmMagnet
+from sim.arm.system import system_jacobians
 from sim.params import Params
-from sim.system import system_jacobians
 
 # IK tolerances at grid points: far below a grid step, and cheap near a neighbour's solution
 # (Gauss–Newton converges quadratically there).
@@ -91,7 +91,7 @@ def ik_from_seed(
 ) -> tuple[np.ndarray, bool]:
     """Damped Gauss–Newton from ``q0`` to a magnet position [m] and dipole; stops if it stalls.
 
-    Unlike :func:`sim.ik.solve_magnet_ik` (a multi-start search) this gives up after a few
+    Unlike :func:`sim.arm.ik.solve_magnet_ik` (a multi-start search) this gives up after a few
     steps without progress. Joint limits are enforced by clamping.
     """
     q = np.clip(q0, arm.q_lower_rad, arm.q_upper_rad)

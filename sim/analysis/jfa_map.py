@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.analysis.ik_sweep import make_pool, sweep_plane, wrap_joints
-from sim.arm import ArmMagnet
+from sim.arm.model import ArmMagnet
 from sim.errors import InvalidInputError, OutOfRangeError
-from sim.magnetics import actuator_heading, nondimensional_jacobian
+from sim.magnetics.dipole import actuator_heading, nondimensional_jacobian
 from sim.params import Params
 from sim.validation import unit_vector3
 
@@ -132,7 +132,7 @@ def reference_q(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joints of the levitation pose for ``heading`` (pose 0), the sweep's start, and its p [m]."""
     from sim.analysis.force_poses import levitation_p
-    from sim.ik import solve_magnet_ik
+    from sim.arm.ik import solve_magnet_ik
 
     capsule = np.asarray(params.scene.tank_center_m, dtype=float)
     p = levitation_p(params, heading)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.analysis.force_poses import ForcePose, solve_force_poses
-from sim.magnetics import equilibrium_distance, force_slope
+from sim.magnetics.dipole import equilibrium_distance, force_slope
 
 SCALES = (2.0, 4.0, 8.0)
 #: The paper's figures for its set-up (sec. 2.3).
@@ -121,7 +121,7 @@ def scaling_report(
     """Write ``fig6_scaling.png`` and ``fig7_scaled_poses.png``; return the metrics."""
     from sim.analysis.jfa_map import NEAR_SINGULAR, jfa_report, reference_q
     from sim.analysis.jfa_plot import plot_jfa
-    from sim.arm import ArmMagnet
+    from sim.arm.model import ArmMagnet
     from sim.params import load_params
 
     params = load_params()

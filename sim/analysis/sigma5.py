@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.magnetics import nondimensional_jacobian
+from sim.magnetics.dipole import nondimensional_jacobian
 
 #: Any positive magnitudes give the same J̃_F; these are the paper's.
 _MA, _MC = 26.2, 0.126

@@ -21,7 +21,7 @@ from pathlib import Path
 from sim.experiments.runner import RunSettings
 from sim.experiments.suite import EXPERIMENTS, rcm_rates, run_experiment
 from sim.experiments.summary import summary_markdown
-from sim.fields import FieldModel
+from sim.plant.fields import FieldModel
 
 
 def _write(out: Path, metrics: dict) -> None:

@@ -12,12 +12,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sim.controller import ControllerConfig
+from sim.controller.capsule_controller import ControllerConfig
+from sim.estimation.localization import SensorConfig
 from sim.experiments.log import RunLog
-from sim.fields import FieldModel
-from sim.localization import SensorConfig
-from sim.maneuvers import Maneuver
 from sim.params import Params, load_params
+from sim.plant.fields import FieldModel
+from sim.scenario.maneuvers import Maneuver
 from sim.simulation import Simulation, SimulationConfig
 
 

@@ -6,12 +6,12 @@ import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from sim.controller import ControllerConfig
+from sim.controller.capsule_controller import ControllerConfig
 from sim.experiments.log import RunLog, run_metrics
 from sim.experiments.plots import plot_paths, plot_timeseries
 from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
-from sim.maneuvers import ManeuverName
-from sim.presets import SINGULAR_W3, find_singular_heading, make_maneuver
+from sim.scenario.maneuvers import ManeuverName
+from sim.scenario.presets import SINGULAR_W3, find_singular_heading, make_maneuver
 
 EXPERIMENTS = [m.value for m in ManeuverName]
 RASTER_SPEEDS_MM_S = (2.0, 4.0, 8.0, 16.0)

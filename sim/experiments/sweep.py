@@ -38,7 +38,7 @@ from typing import TextIO
 import numpy as np
 
 from sim.errors import ExecutorUnavailableError
-from sim.fields import FieldModel
+from sim.plant.fields import FieldModel
 
 FACTORS = ("localization_hz", "noise_mm", "field", "control_hz")
 FULL = {
@@ -100,7 +100,7 @@ def run_one(spec: RunSpec) -> dict:
     """Run one spec in a fresh simulation; a failing run is reported, not raised."""
     from sim.experiments.log import run_metrics
     from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
-    from sim.presets import make_maneuver
+    from sim.scenario.presets import make_maneuver
 
     row: dict = asdict(spec)
     try:

@@ -27,7 +27,7 @@ from sim.analysis.jfa_map import (
 )
 from sim.analysis.sigma5 import sigma5_map
 from sim.errors import InvalidInputError
-from sim.magnetics import actuator_heading, aligned_heading
+from sim.magnetics.dipole import actuator_heading, aligned_heading
 
 DOWN = np.array([0.0, 0.0, -1.0])
 SIDEWAYS = np.array([-1.0, 0.0, 0.0])

@@ -13,7 +13,7 @@ import pytest
 
 from sim.analysis.force_poses import FORCE_SET, force_p
 from sim.analysis.scaling import fig6_grids, log_log_exponents
-from sim.magnetics import MU0, aligned_force, equilibrium_distance, force_slope
+from sim.magnetics.dipole import MU0, aligned_force, equilibrium_distance, force_slope
 
 DOWN = np.array([0.0, 0.0, -1.0])
 

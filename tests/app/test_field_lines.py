@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from app.field_lines import FieldLineSettings, seed_points, trace, trace_segments
-from sim.magnetics import dipole_field
+from sim.magnetics.dipole import dipole_field
 
 P_A = np.array([0.45, 0.0, 0.05])
 M_A = np.array([0.0, 0.0, -26.2])

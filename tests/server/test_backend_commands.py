@@ -9,7 +9,7 @@ import pytest
 
 from server import protocol as proto
 from server.preset_factory import PRESET_NAMES
-from sim.arm import ArmMagnet
+from sim.arm.model import ArmMagnet
 from sim.gate import GateLimits
 from sim.params import load_params
 from tests.server.harness import Client, backend, levitating, wait_for

@@ -1,0 +1,1 @@
+"""Localization sensor and the extended Kalman filter."""

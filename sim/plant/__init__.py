@@ -1,0 +1,1 @@
+"""The capsule as a rigid body in water, and the truth fields it feels."""

@@ -1,0 +1,366 @@
+"""The plant's integration step, compiled: the physics of :mod:`sim.plant.capsule`, one substep at
+a time.
+
+Everything here is scalar arithmetic compiled by numba (``cache=True``: compiled once per
+machine, then loaded from ``__pycache__``). The plant steps at ≥ 1 kHz and, in CPython, this
+arithmetic cost ≈ 8 µs a step; compiled it costs ≈ 0.2 µs, which is what lets a simulation run
+many times faster than real time. :mod:`sim.plant.capsule` documents the model and the scheme; the
+comments here say which part of it a block implements.
+
+Data layout (float64 arrays, built by :class:`sim.plant.capsule.CapsulePlant`):
+
+* state ``s`` (13,): position [m], velocity [m/s] (world), quaternion (w, x, y, z) world from
+  body, angular velocity [rad/s] (body frame). Body +z = the capsule's principal axis.
+* ``body`` (:data:`BODY_FIELDS`,): the :class:`sim.plant.body_model.CapsuleBody` constants.
+* ``box`` (8,): tank minimum (3) and maximum (3) corners [m], contact slop [m], Baumgarte β.
+* ``sources`` (k, 6): point dipoles (position [m], moment [A·m²]) whose field the capsule feels
+  (the actuator, then any induced dipoles of the DISTORTED model); k = 0 for no magnet.
+* ``last`` (21,): world-frame parts of the last substep: magnetic force, magnetic torque,
+  external force, drag force, drag torque, contact force, contact torque.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sim.magnetics.dipole import MU0
+
+#: ω_n·dt per substep at most (stability of the explicit magnetic stiffness needs < 2).
+MAX_OMEGA_DT = 0.3
+MAX_SUBSTEPS = 200
+#: Contact solver sweeps (projected Gauss–Seidel) when more than one contact is active.
+CONTACT_ITERATIONS = 4
+
+#: Order of the constants in the ``body`` array (names of :class:`CapsuleBody` fields).
+BODY_FIELDS = (
+    "moment_a_m2",
+    "mass_transverse_kg",
+    "mass_axial_kg",
+    "inertia_transverse_kg_m2",
+    "inertia_axial_kg_m2",
+    "apparent_weight_n",
+    "drag_linear_transverse",
+    "drag_quadratic_transverse",
+    "drag_linear_axial",
+    "drag_quadratic_axial",
+    "rot_drag_linear_transverse",
+    "rot_drag_quadratic_transverse",
+    "rot_drag_linear_axial",
+    "rot_boundary_layer_gain_s05",
+    "segment_half_length_m",
+    "radius_m",
+)
+
+_INV_4PI = 1.0 / (4.0 * math.pi)
+_K_FORCE = 3.0 * MU0 / (4.0 * math.pi)
+_MIN_R2 = 1e-24  # (1 µm)²: closer to a source than this, the point-dipole sum is refused
+
+
+def body_vector(body: object) -> np.ndarray:
+    """The ``body`` array of a :class:`sim.plant.body_model.CapsuleBody`."""
+    return np.array([float(getattr(body, name)) for name in BODY_FIELDS])
+
+
+@njit(cache=True)
+def dipole_sum(sources, px, py, pz, mx, my, mz):
+    """H [A/m] at (px, py, pz) of all ``sources`` and the force [N] on moment m there (eq. 6).
+
+    Returns ``(fx, fy, fz, hx, hy, hz, ok)``; ``ok`` is False when the point sits on a source.
+    """
+    hx = hy = hz = fx = fy = fz = 0.0
+    for i in range(sources.shape[0]):
+        rx, ry, rz = px - sources[i, 0], py - sources[i, 1], pz - sources[i, 2]
+        ax, ay, az = sources[i, 3], sources[i, 4], sources[i, 5]
+        r2 = rx * rx + ry * ry + rz * rz
+        if not r2 >= _MIN_R2:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False
+        inv_r = 1.0 / math.sqrt(r2)
+        x, y, z = rx * inv_r, ry * inv_r, rz * inv_r
+        inv_r3 = inv_r * inv_r * inv_r
+        k = _INV_4PI * inv_r3
+        ca = ax * x + ay * y + az * z
+        cc = mx * x + my * y + mz * z
+        kf = _K_FORCE * inv_r3 * inv_r
+        s = ax * mx + ay * my + az * mz - 5.0 * ca * cc
+        hx += k * (3.0 * ca * x - ax)
+        hy += k * (3.0 * ca * y - ay)
+        hz += k * (3.0 * ca * z - az)
+        fx += kf * (ax * cc + mx * ca + s * x)
+        fy += kf * (ay * cc + my * ca + s * y)
+        fz += kf * (az * cc + mz * ca + s * z)
+    return fx, fy, fz, hx, hy, hz, True
+
+
+@njit(cache=True)
+def principal_axis(s):
+    """Body +z in the world frame for the state's quaternion."""
+    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+    return 2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def advance(s, sources, ext, body, box, dt, n_steps, omega2, last):
+    """``n_steps`` steps of ``dt`` [s] under the point-dipole ``sources``; returns ω_n² [1/s²].
+
+    Each step is split into substeps so that ω_n·dt_sub ≤ :data:`MAX_OMEGA_DT`, ω_n² taken
+    from the previous substep's field (``omega2`` in, the last estimate out). ``s`` and ``last``
+    are updated in place. Returns −1 if the capsule reached a source (not possible inside the
+    tank; the caller raises).
+    """
+    mc = body[0]
+    w = np.zeros(9)
+    has_magnet = sources.shape[0] > 0
+    pa = sources[0, 0:3].copy() if has_magnet else np.zeros(3)  # the actuator comes first
+    for _ in range(n_steps):
+        n_sub = 1
+        if omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
+            n_sub = min(MAX_SUBSTEPS, math.ceil(math.sqrt(omega2) * dt / MAX_OMEGA_DT))
+        h = dt / n_sub
+        for _ in range(n_sub):
+            if has_magnet:
+                ux, uy, uz = principal_axis(s)
+                mx, my, mz = mc * ux, mc * uy, mc * uz
+                fx, fy, fz, hx, hy, hz, ok = dipole_sum(sources, s[0], s[1], s[2], mx, my, mz)
+                if not ok:
+                    return -1.0
+                w[0], w[1], w[2] = fx, fy, fz
+                w[3] = MU0 * (my * hz - mz * hy)
+                w[4] = MU0 * (mz * hx - mx * hz)
+                w[5] = MU0 * (mx * hy - my * hx)
+                w[6], w[7], w[8] = hx, hy, hz
+            omega2 = substep(s, w, has_magnet, pa, ext, body, box, h, last)
+    return omega2
+
+
+@njit(cache=True)
+def substep(s, w, has_magnet, pa, ext, body, box, dt, last):
+    """Advance ``s`` by ``dt`` [s] under the magnetic wrench ``w`` = (f [N], τ [N·m], H [A/m]).
+
+    Implicit drag, contacts, motion, the position guard (the :mod:`sim.plant.capsule` scheme).
+    ``pa``:
+    the actuator's centre [m], for the stiffness estimate. Returns ω_n² for the next step's
+    substep count; writes the parts of this substep's wrench into ``last``.
+    """
+    mc, mt, ma, jt, ja, weight = body[0], body[1], body[2], body[3], body[4], body[5]
+    px, py, pz, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5]
+    qw, qx, qy, qz, wx, wy, wz = s[6], s[7], s[8], s[9], s[10], s[11], s[12]
+    # Rotation matrix R (world from body); its columns are the body axes in the world.
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    sx, sy, sz = qw * qx, qw * qy, qw * qz
+    r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - sz), 2.0 * (xz + sy)
+    r10, r11, r12 = 2.0 * (xy + sz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - sx)
+    r20, r21, r22 = 2.0 * (xz - sy), 2.0 * (yz + sx), 1.0 - 2.0 * (xx + yy)
+
+    fmx, fmy, fmz, tmx, tmy, tmz = w[0], w[1], w[2], w[3], w[4], w[5]
+    rot_lin = body[10]
+    omega2 = 0.0
+    if has_magnet:
+        hx, hy, hz = w[6], w[7], w[8]
+        # Stiffness estimate for the next step's substep count (sim.plant docstring).
+        dist = math.sqrt((px - pa[0]) ** 2 + (py - pa[1]) ** 2 + (pz - pa[2]) ** 2)
+        k_rot = MU0 * mc * math.sqrt(hx * hx + hy * hy + hz * hz) / jt
+        k_tr = 4.0 * math.sqrt(fmx * fmx + fmy * fmy + fmz * fmz) / (dist * ma)
+        omega2 = k_rot if k_rot > k_tr else k_tr
+        # Oscillatory viscous layer at the rocking frequency √k_rot (sim.plant_model).
+        rot_lin *= 1.0 + body[13] * k_rot**0.25
+    ex, ey, ez = ext[0], ext[1], ext[2]
+    fx, fy, fz = fmx + ex, fmy + ey, fmz + ez - weight
+
+    # Body-frame force, torque, velocity.
+    fbx = r00 * fx + r10 * fy + r20 * fz
+    fby = r01 * fx + r11 * fy + r21 * fz
+    fbz = r02 * fx + r12 * fy + r22 * fz
+    tbx = r00 * tmx + r10 * tmy + r20 * tmz
+    tby = r01 * tmx + r11 * tmy + r21 * tmz
+    tbz = r02 * tmx + r12 * tmy + r22 * tmz
+    vbx = r00 * vx + r10 * vy + r20 * vz
+    vby = r01 * vx + r11 * vy + r21 * vz
+    vbz = r02 * vx + r12 * vy + r22 * vz
+
+    pbx, pby, pbz = mt * vbx, mt * vby, ma * vbz
+    lx, ly, lz = jt * wx, jt * wy, ja * wz
+
+    # Rotation: J ω̇ = τ − ω × L − v × P; drag implicit (per axis, lagged |ω⊥|).
+    rx = tbx - (wy * lz - wz * ly) - (vby * pbz - vbz * pby)
+    ry = tby - (wz * lx - wx * lz) - (vbz * pbx - vbx * pbz)
+    rz = tbz - (wx * ly - wy * lx) - (vbx * pby - vby * pbx)
+    c_rt = rot_lin + body[11] * math.sqrt(wx * wx + wy * wy)
+    c_ra = body[12]
+    nwx = (wx + dt * rx / jt) / (1.0 + dt * c_rt / jt)
+    nwy = (wy + dt * ry / jt) / (1.0 + dt * c_rt / jt)
+    nwz = (wz + dt * rz / ja) / (1.0 + dt * c_ra / ja)
+
+    # Translation: body components of the world acceleration, M⁻¹(F − ω × P) + ω × v.
+    acx = (fbx - (wy * pbz - wz * pby)) / mt + (wy * vbz - wz * vby)
+    acy = (fby - (wz * pbx - wx * pbz)) / mt + (wz * vbx - wx * vbz)
+    acz = (fbz - (wx * pby - wy * pbx)) / ma + (wx * vby - wy * vbx)
+    c_t = body[6] + body[7] * math.sqrt(vbx * vbx + vby * vby)
+    c_a = body[8] + body[9] * abs(vbz)
+    nvx = (vbx + dt * acx) / (1.0 + dt * c_t / mt)
+    nvy = (vby + dt * acy) / (1.0 + dt * c_t / mt)
+    nvz = (vbz + dt * acz) / (1.0 + dt * c_a / ma)
+    # Drag force at the new velocity (what the implicit step applied), body frame.
+    dbx, dby, dbz = -c_t * nvx, -c_t * nvy, -c_a * nvz
+    dtx, dty, dtz = -c_rt * nwx, -c_rt * nwy, -c_ra * nwz
+
+    # Contacts: sequential impulses at the segment's end spheres (friction-free, inelastic).
+    hl, rad, slop = body[14], body[15], box[6]
+    speed = math.sqrt(nvx * nvx + nvy * nvy + nvz * nvz)
+    spin = math.sqrt(nwx * nwx + nwy * nwy + nwz * nwz)
+    reach = rad + hl + slop + 2.0 * dt * (speed + (hl + rad) * spin)
+    cfx = cfy = cfz = ctx = cty = 0.0
+    if (
+        px - box[0] < reach
+        or box[3] - px < reach
+        or py - box[1] < reach
+        or box[4] - py < reach
+        or pz - box[2] < reach
+        or box[5] - pz < reach
+    ):
+        rows = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+        nvx, nvy, nvz, nwx, nwy, cfx, cfy, cfz, ctx, cty = _contacts(
+            body, box, dt, px, py, pz, rows, reach, nvx, nvy, nvz, nwx, nwy, nwz
+        )
+
+    # Back to the world frame, then move: p += dt v, q ← q ⊗ exp(ω_b dt / 2).
+    vx = r00 * nvx + r01 * nvy + r02 * nvz
+    vy = r10 * nvx + r11 * nvy + r12 * nvz
+    vz = r20 * nvx + r21 * nvy + r22 * nvz
+    px += dt * vx
+    py += dt * vy
+    pz += dt * vz
+    w_norm = math.sqrt(nwx * nwx + nwy * nwy + nwz * nwz)
+    if w_norm > 0.0:
+        half = 0.5 * w_norm * dt
+        sn = math.sin(half) / w_norm
+        dw, dx, dy, dz = math.cos(half), nwx * sn, nwy * sn, nwz * sn
+        qw, qx, qy, qz = (
+            qw * dw - qx * dx - qy * dy - qz * dz,
+            qw * dx + qx * dw + qy * dz - qz * dy,
+            qw * dy - qx * dz + qy * dw + qz * dx,
+            qw * dz + qx * dy - qy * dx + qz * dw,
+        )
+        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw, qx, qy, qz = qw * n, qx * n, qy * n, qz * n
+
+    # Position guard: the swept sphere stays inside the box whatever happened above.
+    s[6], s[7], s[8], s[9] = qw, qx, qy, qz
+    s[10], s[11], s[12] = nwx, nwy, nwz
+    s[0], s[1], s[2], s[3], s[4], s[5] = px, py, pz, vx, vy, vz
+    ux, uy, uz = principal_axis(s)
+    for k in range(3):
+        extent = abs((ux, uy, uz)[k]) * hl + rad
+        if s[k] < box[k] + extent:
+            s[k] = box[k] + extent
+            s[3 + k] = max(s[3 + k], 0.0)
+        elif s[k] > box[3 + k] - extent:
+            s[k] = box[3 + k] - extent
+            s[3 + k] = min(s[3 + k], 0.0)
+
+    last[0], last[1], last[2] = fmx, fmy, fmz
+    last[3], last[4], last[5] = tmx, tmy, tmz
+    last[6], last[7], last[8] = ex, ey, ez
+    last[9] = r00 * dbx + r01 * dby + r02 * dbz
+    last[10] = r10 * dbx + r11 * dby + r12 * dbz
+    last[11] = r20 * dbx + r21 * dby + r22 * dbz
+    last[12] = r00 * dtx + r01 * dty + r02 * dtz
+    last[13] = r10 * dtx + r11 * dty + r12 * dtz
+    last[14] = r20 * dtx + r21 * dty + r22 * dtz
+    last[15] = r00 * cfx + r01 * cfy + r02 * cfz
+    last[16] = r10 * cfx + r11 * cfy + r12 * cfz
+    last[17] = r20 * cfx + r21 * cfy + r22 * cfz
+    last[18] = r00 * ctx + r01 * cty
+    last[19] = r10 * ctx + r11 * cty
+    last[20] = r20 * ctx + r21 * cty
+    return omega2
+
+
+@njit(cache=True)
+def _contacts(body, box, dt, px, py, pz, rows, reach, nvx, nvy, nvz, nwx, nwy, nwz):
+    """Velocity-level non-penetration with the box's planes near the capsule (body frame).
+
+    For each end sphere (body (0, 0, ±hl), radius rad) and each near plane with inward normal n:
+    gap g = distance − rad. A contact is kept if the point would come within ``slop`` this step;
+    its target normal velocity is −g/dt for g > 0 (speculative: close the gap, no more) and a
+    Baumgarte push β (−g − slop)/dt out of a penetration. Projected Gauss–Seidel on the
+    accumulated impulses λ ≥ 0 (Catto's sequential impulses), with the angular response:
+    K = n·M⁻¹n + (r×n)·J⁻¹(r×n). Returns the new velocities and the contact force and torque
+    (λ/dt, body frame).
+    """
+    mt, ma, jt = body[1], body[2], body[3]
+    hl, rad = body[14], body[15]
+    slop, beta = box[6], box[7]
+    # Rows: n_b (3), r × n (2), target normal velocity, 1/K, accumulated impulse λ.
+    contacts = np.empty((12, 8))
+    count = 0
+    centre = (px, py, pz)
+    for k in range(3):
+        ck = centre[k]
+        near_lo, near_hi = ck - box[k] < reach, box[3 + k] - ck < reach
+        if not (near_lo or near_hi):
+            continue
+        rk0, rk1, rk2 = rows[k, 0], rows[k, 1], rows[k, 2]  # world axis k in body coordinates
+        for end in (hl, -hl):
+            ek = ck + end * rk2
+            for side in range(2):
+                if side == 0:
+                    sign, gap, near = 1.0, ek - box[k] - rad, near_lo
+                else:
+                    sign, gap, near = -1.0, box[3 + k] - ek - rad, near_hi
+                if not near:
+                    continue
+                nbx, nby, nbz = sign * rk0, sign * rk1, sign * rk2
+                # r × n with r = (0, 0, end) − rad n: the rad n part drops out.
+                rnx, rny = -end * nby, end * nbx
+                vn = nbx * nvx + nby * nvy + nbz * nvz + nwx * rnx + nwy * rny
+                if gap + dt * vn > slop:
+                    continue
+                target = -gap / dt if gap > 0.0 else beta * max(-gap - slop, 0.0) / dt
+                inv_k = 1.0 / (
+                    (nbx * nbx + nby * nby) / mt + nbz * nbz / ma + (rnx * rnx + rny * rny) / jt
+                )
+                c = contacts[count]
+                c[0], c[1], c[2], c[3], c[4] = nbx, nby, nbz, rnx, rny
+                c[5], c[6], c[7] = target, inv_k, 0.0
+                count += 1
+    for _ in range(CONTACT_ITERATIONS if count > 1 else 1):
+        for i in range(count):
+            c = contacts[i]
+            nbx, nby, nbz, rnx, rny, lam = c[0], c[1], c[2], c[3], c[4], c[7]
+            vn = nbx * nvx + nby * nvy + nbz * nvz + nwx * rnx + nwy * rny
+            new = lam + (c[5] - vn) * c[6]
+            if new < 0.0:
+                new = 0.0
+            dl = new - lam
+            c[7] = new
+            nvx += nbx * dl / mt
+            nvy += nby * dl / mt
+            nvz += nbz * dl / ma
+            nwx += rnx * dl / jt
+            nwy += rny * dl / jt
+    cfx = cfy = cfz = ctx = cty = 0.0
+    for i in range(count):
+        c = contacts[i]
+        lam = c[7]
+        cfx += c[0] * lam
+        cfy += c[1] * lam
+        cfz += c[2] * lam
+        ctx += c[3] * lam
+        cty += c[4] * lam
+    inv_dt = 1.0 / dt
+    return (
+        nvx,
+        nvy,
+        nvz,
+        nwx,
+        nwy,
+        cfx * inv_dt,
+        cfy * inv_dt,
+        cfz * inv_dt,
+        ctx * inv_dt,
+        cty * inv_dt,
+    )

@@ -1,0 +1,1 @@
+"""What the operator or an experiment asks of the system: maneuvers and presets."""

@@ -1,0 +1,246 @@
+"""The simulated localization system: rates, noise, latency, dropouts, outages, reconfiguration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim.errors import InvalidInputError, NonFiniteError, OutOfRangeError, ShapeError
+from sim.estimation.localization import PAPER_RATES_HZ, Measurement, PositionSensor, SensorConfig
+
+PLANT_DT_S = 1e-3
+
+
+def run_plant(
+    sensor: PositionSensor, seconds: float, t0_s: float = 0.0, position=(0.0, 0.0, -0.22)
+) -> list[tuple[float, Measurement]]:
+    """Drive the sensor at 1 kHz for ``seconds``; return (plant time of delivery, measurement)."""
+    p = np.asarray(position, dtype=float)
+    out = []
+    n0 = round(t0_s / PLANT_DT_S)
+    for i in range(n0, n0 + round(seconds / PLANT_DT_S)):
+        t = i * PLANT_DT_S
+        sensor.sample(t, p)
+        out.extend((t, m) for m in sensor.deliver(t))
+    return out
+
+
+@pytest.mark.parametrize("rate_hz", PAPER_RATES_HZ)
+def test_samples_per_second_at_each_rate(rate_hz: float) -> None:
+    sensor = PositionSensor(SensorConfig(rate_hz=rate_hz), seed=1)
+    got = run_plant(sensor, 10.0)
+    assert len(got) == round(10 * rate_hz)
+    t = np.array([m.t_measured_s for _, m in got])
+    per_second = np.bincount(np.floor(t).astype(int), minlength=10)
+    assert (per_second == rate_hz).all()
+    # Each sample is taken at the first plant step at or after its grid time k / rate_hz.
+    grid = np.arange(len(t)) / rate_hz
+    assert np.all(t >= grid - 1e-9)
+    assert np.all(t - grid < PLANT_DT_S + 1e-9)
+
+
+def test_no_work_between_samples() -> None:
+    sensor = PositionSensor(SensorConfig(rate_hz=30.0), seed=0)
+    assert sensor.sample(0.0, [0, 0, 0]) is not None
+    # Between due times the position is not even read: a bad one passes unnoticed.
+    assert sensor.sample(0.01, None) is None
+    assert sensor.next_sample_s == pytest.approx(1 / 30)
+    with pytest.raises(ShapeError):
+        sensor.sample(0.04, None)
+
+
+def test_noise_mean_and_std() -> None:
+    sigma = 0.0005
+    rate = 90.0
+    sensor = PositionSensor(SensorConfig(rate_hz=rate, noise_std_m=sigma), seed=7)
+    truth = np.array([0.01, -0.02, -0.23])
+    n = 20_000
+    z = []
+    for k in range(n):
+        t = k / rate
+        sensor.sample(t, truth)
+        z.extend(m.position_m for m in sensor.deliver(t))
+    err = np.array(z) - truth
+    assert err.shape == (n, 3)
+    std = err.std(axis=0, ddof=1)
+    assert np.all(np.abs(std / sigma - 1.0) < 0.03), std / sigma
+    assert np.all(np.abs(err.mean(axis=0)) < 4 * sigma / math.sqrt(n))
+    # Axes are independent.
+    corr = np.corrcoef(err.T)
+    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) < 0.03)
+
+
+def test_zero_noise_is_exact() -> None:
+    sensor = PositionSensor(SensorConfig(noise_std_m=0.0), seed=0)
+    m = sensor.sample(0.0, [0.1, 0.2, 0.3])
+    assert np.array_equal(m.position_m, [0.1, 0.2, 0.3])
+    assert not m.position_m.flags.writeable
+
+
+@pytest.mark.parametrize("latency_s", [0.0, 0.004, 0.05, 0.1234])
+def test_latency_delays_delivery_exactly(latency_s: float) -> None:
+    sensor = PositionSensor(SensorConfig(rate_hz=60.0, latency_s=latency_s), seed=2)
+    got = run_plant(sensor, 3.0)
+    # 180 samples taken; only those of the last latency_s (+ one plant step) are in flight.
+    assert sensor.samples_taken == 180
+    assert len(got) + sensor.pending == 180
+    assert sensor.pending <= math.ceil((latency_s + PLANT_DT_S) * 60.0)
+    for t_plant, m in got:
+        assert m.t_delivered_s == pytest.approx(m.t_measured_s + latency_s, abs=1e-12)
+        # Delivered at the first plant step at or after the delivery time, never before.
+        assert t_plant >= m.t_delivered_s - 1e-9
+        assert t_plant - m.t_delivered_s < PLANT_DT_S + 1e-9
+
+
+def test_latency_on_the_plant_grid_is_exact() -> None:
+    sensor = PositionSensor(SensorConfig(rate_hz=100.0, latency_s=0.03), seed=0)
+    m = sensor.sample(0.0, [0, 0, 0])
+    assert sensor.deliver(0.029) == []
+    assert sensor.deliver(0.0299999) == []
+    assert sensor.deliver(0.03) == [m]
+    assert sensor.pending == 0
+
+
+def test_dropouts_reduce_the_count_by_the_probability() -> None:
+    p_drop = 0.3
+    rate = 90.0
+    n = 20_000
+    sensor = PositionSensor(SensorConfig(rate_hz=rate, dropout_probability=p_drop), seed=3)
+    delivered = 0
+    for k in range(n):
+        sensor.sample(k / rate, [0, 0, 0])
+        delivered += len(sensor.deliver(k / rate))
+    assert sensor.samples_taken == n
+    assert sensor.samples_dropped == n - delivered
+    binomial_sd = math.sqrt(n * p_drop * (1 - p_drop))
+    assert abs(delivered - (1 - p_drop) * n) < 4 * binomial_sd
+
+
+def test_dropouts_do_not_reshuffle_the_noise() -> None:
+    def stream(p_drop: float) -> dict[float, np.ndarray]:
+        sensor = PositionSensor(SensorConfig(dropout_probability=p_drop), seed=11)
+        got = run_plant(sensor, 2.0)
+        return {m.t_measured_s: m.position_m for _, m in got}
+
+    full, thinned = stream(0.0), stream(0.5)
+    assert 0 < len(thinned) < len(full)
+    for t, z in thinned.items():
+        assert np.array_equal(z, full[t])
+
+
+def test_same_seed_same_stream() -> None:
+    cfg = SensorConfig(dropout_probability=0.2, latency_s=0.01)
+    a = run_plant(PositionSensor(cfg, seed=5), 1.0)
+    b = run_plant(PositionSensor(cfg, seed=5), 1.0)
+    c = run_plant(PositionSensor(cfg, seed=6), 1.0)
+    assert [(t, m.t_measured_s) for t, m in a] == [(t, m.t_measured_s) for t, m in b]
+    assert all(
+        np.array_equal(x.position_m, y.position_m) for (_, x), (_, y) in zip(a, b, strict=True)
+    )
+    assert not all(
+        np.array_equal(x.position_m, y.position_m) for (_, x), (_, y) in zip(a, c, strict=True)
+    )
+
+
+@pytest.mark.parametrize("latency_s", [0.0, 0.05])
+def test_outage_delivers_nothing_inside_the_window(latency_s: float) -> None:
+    window = (2.0, 3.0)
+    cfg = SensorConfig(rate_hz=90.0, latency_s=latency_s, outages=[window, (4.0, 4.5)])
+    sensor = PositionSensor(cfg, seed=4)
+    got = run_plant(sensor, 6.0)
+    for t_plant, m in got:
+        for t0, t1 in cfg.outages:
+            assert not t0 <= t_plant < t1
+            assert not t0 <= m.t_measured_s < t1
+            assert not t0 <= m.t_delivered_s < t1
+    assert sensor.samples_in_outage > 0
+    # Delivery resumes right after the window (and after the latency, for samples taken in it).
+    first_after = min(t for t, _ in got if t >= window[1])
+    assert first_after - window[1] <= latency_s + 1 / 90 + PLANT_DT_S
+    # Nothing else was lost.
+    assert sensor.samples_taken == len(got) + sensor.samples_in_outage + sensor.pending
+
+
+def test_reconfigure_keeps_the_queue_and_changes_rate_and_noise() -> None:
+    sensor = PositionSensor(SensorConfig(rate_hz=90.0, latency_s=0.1), seed=8)
+    first = run_plant(sensor, 5.0)
+    in_flight = sensor.pending
+    assert in_flight == 9  # 0.1 s of samples at 90 Hz
+    sensor.reconfigure(SensorConfig(rate_hz=30.0, noise_std_m=0.002, latency_s=0.1))
+    second = run_plant(sensor, 5.0, t0_s=5.0)
+    old = [m for _, m in second if m.t_measured_s < 5.0]
+    new = [m for _, m in second if m.t_measured_s >= 5.0]
+    assert len(old) == in_flight
+    assert all(m.noise_std_m == 0.0005 for m in old)
+    assert all(m.noise_std_m == 0.002 for m in new)
+    assert len(first) + len(old) == 450
+    # 30 Hz from t = 5 s: the grid after the last sample, minus what is still in flight.
+    assert len(new) + sensor.pending == 150
+    gaps = np.diff([m.t_measured_s for m in old + new])
+    assert gaps.max() <= 1 / 30 + PLANT_DT_S + 1e-9
+
+
+def test_reconfigure_shorter_latency_may_overtake() -> None:
+    sensor = PositionSensor(SensorConfig(rate_hz=100.0, latency_s=0.2), seed=0)
+    a = sensor.sample(0.0, [0, 0, 0])
+    sensor.reconfigure(SensorConfig(rate_hz=100.0, latency_s=0.0))
+    b = sensor.sample(0.01, [0, 0, 0])
+    assert sensor.deliver(0.01) == [b]
+    assert sensor.deliver(0.2) == [a]
+
+
+def test_reset_restarts_the_clock() -> None:
+    sensor = PositionSensor(SensorConfig(latency_s=0.05), seed=0)
+    run_plant(sensor, 1.0)
+    assert sensor.pending > 0
+    sensor.reset()
+    assert sensor.pending == 0 and sensor.samples_taken == 0
+    assert sensor.sample(0.0, [0, 0, 0]) is not None
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "argument"),
+    [
+        ({"rate_hz": 0.0}, OutOfRangeError, "rate_hz"),
+        ({"rate_hz": 5000.0}, OutOfRangeError, "rate_hz"),
+        ({"rate_hz": "fast"}, OutOfRangeError, "rate_hz"),
+        ({"noise_std_m": -1e-4}, OutOfRangeError, "noise_std_m"),
+        ({"noise_std_m": math.nan}, NonFiniteError, "noise_std_m"),
+        ({"latency_s": -0.01}, OutOfRangeError, "latency_s"),
+        ({"latency_s": math.inf}, NonFiniteError, "latency_s"),
+        ({"dropout_probability": 1.5}, OutOfRangeError, "dropout_probability"),
+        ({"outages": [(3.0, 2.0)]}, OutOfRangeError, "outages"),
+        ({"outages": [(1.0,)]}, ShapeError, "outages"),
+        ({"outages": 5}, ShapeError, "outages"),
+        ({"outages": [(0.0, math.nan)]}, NonFiniteError, "outages"),
+    ],
+)
+def test_bad_config_raises_typed_errors(kwargs, error, argument) -> None:
+    with pytest.raises(error) as info:
+        SensorConfig(**kwargs)
+    assert info.value.argument == argument
+    assert isinstance(info.value, InvalidInputError)
+
+
+def test_bad_sample_inputs_raise_typed_errors() -> None:
+    sensor = PositionSensor(seed=0)
+    with pytest.raises(ShapeError):
+        sensor.sample(0.0, [0.0, 0.0])
+    sensor.reset()
+    with pytest.raises(NonFiniteError):
+        sensor.sample(0.0, [0.0, math.nan, 0.0])
+    sensor.reset()
+    sensor.sample(1.0, [0, 0, 0])
+    with pytest.raises(OutOfRangeError) as info:
+        sensor.sample(0.5, [0, 0, 0])
+    assert info.value.argument == "t_s"
+    with pytest.raises(NonFiniteError):
+        sensor.sample(math.nan, [0, 0, 0])
+    with pytest.raises(NonFiniteError):
+        sensor.deliver(math.nan)
+    with pytest.raises(OutOfRangeError):
+        sensor.reconfigure({"rate_hz": 30})
+    with pytest.raises(OutOfRangeError):
+        PositionSensor({"rate_hz": 30})
