@@ -397,8 +397,8 @@ class Panel:
         self.loc_noise = gui.add_number("Noise σ (mm)", 0.0, min=0.0, step=0.1)
         self.field_model = gui.add_dropdown(
             "Truth field",
-            [m.value for m in proto.FieldModelName],
-            initial_value=proto.FieldModelName.DIPOLE.value,
+            [m.value for m in proto.FieldModel],
+            initial_value=proto.FieldModel.DIPOLE.value,
         )
         self.weights_force = gui.add_vector3("W force", (1.0, 1.0, 1.0), min=(1e-3,) * 3, step=0.1)
         self.weights_heading = gui.add_vector3(
@@ -444,7 +444,7 @@ class Panel:
         if "noise_std_m" in self._dirty_settings:
             settings["noise_std_m"] = float(self.loc_noise.value) * 1e-3
         if "field_model" in self._dirty_settings:
-            settings["field_model"] = proto.FieldModelName(self.field_model.value)
+            settings["field_model"] = proto.FieldModel(self.field_model.value)
         if "weights" in self._dirty_settings:
             settings["weights"] = proto.vec6(
                 [*self.weights_force.value, *self.weights_heading.value]

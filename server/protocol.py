@@ -39,7 +39,12 @@ from sim.errors import (
     ProtocolError,
     ShapeError,
 )
-from sim.gate import JogFrame, JogKind  # the gate's own enums: one definition for both layers
+
+# sim's own enums, carried on the wire as they are: one definition for both layers
+from sim.estimation.localization import LocalizationStatus
+from sim.gate import JogFrame, JogKind
+from sim.plant.field_model import FieldModel
+from sim.scenario.presets import PresetState
 
 # --------------------------------------------------------------------------------------------
 # Key expressions
@@ -194,38 +199,11 @@ class PresetAction(StrEnum):
     STOP = "stop"
 
 
-class PresetState(StrEnum):
-    """Where the active preset maneuver is."""
-
-    IDLE = "idle"
-    RUNNING = "running"
-    PAUSED = "paused"
-    DONE = "done"
-
-
 class LeaseAction(StrEnum):
     """Take or release operator control (the lease)."""
 
     TAKE = "take"
     RELEASE = "release"
-
-
-class LocalizationStatus(StrEnum):
-    """Whether the capsule localization is delivering fresh measurements."""
-
-    OK = "ok"
-    LOST = "lost"
-
-
-class FieldModelName(StrEnum):
-    """The magnetic field model the simulation uses as the truth."""
-
-    DIPOLE = "dipole"
-    """Point dipole (the controller's own model)."""
-    CYLINDER = "cylinder"
-    """Finite axially magnetized cylinder (magpylib)."""
-    DISTORTED = "distorted"
-    """A deliberately perturbed field, to test robustness."""
 
 
 class RejectCode(StrEnum):
@@ -354,7 +332,7 @@ class ConfigCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields
     """Localization rate [Hz] (> 0)."""
     noise_std_m: NonNegative | None = None
     """Localization noise, standard deviation per axis [m] (>= 0)."""
-    field_model: FieldModelName | None = None
+    field_model: FieldModel | None = None
     """Field model used as the simulation's truth."""
     weights: Vec6 | None = None
     """Diagonal of the weight matrix W of the step's objective (6 numbers, each > 0)."""
@@ -574,7 +552,7 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Fraction of the preset maneuver done, 0 to 1."""
     localization: Localization
     """Localization settings and health."""
-    field_model: FieldModelName
+    field_model: FieldModel
     """Field model used as the simulation's truth."""
     estop: bool
     """True while the e-stop is engaged."""
@@ -809,7 +787,7 @@ __all__ = [
     "ConfigCommand",
     "EstopCommand",
     "Event",
-    "FieldModelName",
+    "FieldModel",
     "JogCommand",
     "JogFrame",
     "JogKind",

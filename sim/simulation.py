@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from enum import StrEnum
 
 import numpy as np
 
@@ -24,7 +23,7 @@ from sim.arm.servo import JointServo
 from sim.controller.capsule_controller import CapsuleController, ControllerConfig, ControlStep
 from sim.estimation.ekf import CapsuleEKF, EKFConfig
 from sim.estimation.estimator_model import ModelAcceleration
-from sim.estimation.localization import PositionSensor, SensorConfig
+from sim.estimation.localization import LocalizationStatus, PositionSensor, SensorConfig
 from sim.gate import GateDecision, GateLimits, JogFrame, JogKind, gate_jog, gate_target, w_at
 from sim.magnetics.dipole import aligned_heading
 from sim.params import Params, load_params
@@ -34,11 +33,6 @@ from sim.scenario.maneuvers import Maneuver
 from sim.scenario.presets import PresetRunner, PresetState, hover_configuration
 
 DOWN = np.array([0.0, 0.0, -1.0])
-
-
-class LocalizationStatus(StrEnum):
-    OK = "ok"
-    LOST = "lost"
 
 
 @dataclass(frozen=True)

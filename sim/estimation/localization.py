@@ -23,11 +23,23 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
 from sim.errors import NonFiniteError, OutOfRangeError, ShapeError
 from sim.validation import scalar_in_range, vector3
+
+
+class LocalizationStatus(StrEnum):
+    """Whether the capsule localization is delivering fresh measurements (the one definition:
+    ``server.protocol`` sends it)."""
+
+    OK = "ok"
+    """An accepted measurement arrived within the simulation's localization timeout."""
+    LOST = "lost"
+    """None did: the loop holds the arm still."""
+
 
 #: The paper's localization rates [Hz]; 90 Hz is its default.
 PAPER_RATES_HZ = (30.0, 60.0, 90.0)

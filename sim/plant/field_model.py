@@ -19,11 +19,18 @@ from sim.validation import UNIT_TOLERANCE
 
 
 class FieldModel(StrEnum):
-    """Which truth field the plant feels (values match ``server.protocol.FieldModelName``)."""
+    """Which truth field the plant feels (the controller always models a point dipole).
+
+    The one definition: ``server.protocol`` carries it on the wire (config command, state).
+    """
 
     DIPOLE = "dipole"
+    """Point dipole: the controller's own model."""
     CYLINDER = "cylinder"
+    """Finite axially magnetized cylinder (magpylib's closed form)."""
     DISTORTED = "distorted"
+    """The cylinder plus the dipoles the magnet induces in the arm's wrist steel
+    (:class:`sim.params.DistortionParams`)."""
 
 
 @dataclass(frozen=True, eq=False)

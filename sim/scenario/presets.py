@@ -30,10 +30,16 @@ SINGULAR_W3 = 20.0
 
 
 class PresetState(StrEnum):
+    """Where the active preset maneuver is (the one definition: ``server.protocol`` sends it)."""
+
     IDLE = "idle"
+    """No maneuver."""
     RUNNING = "running"
+    """The maneuver is driving the target."""
     PAUSED = "paused"
+    """The maneuver holds its reference."""
     DONE = "done"
+    """The maneuver has reached its end."""
 
 
 @dataclass(frozen=True)

@@ -208,7 +208,7 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     negative = op.cmd("config", heading_damping=-0.1)
     assert not negative.accepted and "heading_damping" in negative.reason
     assert op.cmd("config", field_model="dipole").accepted
-    op.wait_state(lambda s: s.field_model == proto.FieldModelName.DIPOLE)
+    op.wait_state(lambda s: s.field_model == proto.FieldModel.DIPOLE)
     bad = op.cmd("config", localization_hz=5000.0)
     assert not bad.accepted and bad.code == C.OUT_OF_RANGE and "rate_hz" in bad.reason
     unknown = op.cmd("config", gain=3.0)

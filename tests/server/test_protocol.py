@@ -18,6 +18,9 @@ from hypothesis import strategies as st
 
 from server import protocol as proto
 from sim.errors import InvalidInputError, MagcapError, NonFiniteError, ShapeError
+from sim.estimation.localization import LocalizationStatus
+from sim.plant.field_model import FieldModel
+from sim.scenario.presets import PresetState
 
 # --------------------------------------------------------------------------------------------
 # Example messages
@@ -52,7 +55,7 @@ def example_state(seq: int = 1) -> proto.State:
         localization=proto.Localization(
             rate_hz=90.0, noise_std_m=5e-4, status=proto.LocalizationStatus.OK, age_s=0.004
         ),
-        field_model=proto.FieldModelName.DIPOLE,
+        field_model=proto.FieldModel.DIPOLE,
         estop=False,
         lease="console-1",
         q_lower=(-6.28,) * 6,
@@ -88,7 +91,7 @@ COMMANDS: list[Any] = [
         w_threshold=1.0,
         localization_hz=30.0,
         noise_std_m=0.0,
-        field_model=proto.FieldModelName.CYLINDER,
+        field_model=proto.FieldModel.CYLINDER,
         weights=(1.0, 1.0, 1.0, 0.1, 0.1, 0.1),
         r=0.05,
     ),
@@ -180,6 +183,16 @@ def test_state_reply_event_round_trip() -> None:
         event = proto.Event.of(2.5, proto.CommandName.JOG, "a", reply)
         assert proto.decode_event(proto.encode(event)) == event
         assert (event.seq, event.accepted, event.code) == (reply.seq, reply.accepted, reply.code)
+
+
+def test_wire_enums_decode_to_the_simulations_own() -> None:
+    """A decoded state carries sim's enum members: one definition for both layers."""
+    state = proto.decode_state(proto.encode(example_state()))
+    assert type(state.preset_state) is PresetState
+    assert type(state.localization.status) is LocalizationStatus
+    assert type(state.field_model) is FieldModel
+    cfg = proto.decode_command("config", b'{"client": "a", "seq": 1, "field_model": "cylinder"}')
+    assert cfg.field_model is FieldModel.CYLINDER
 
 
 def test_design_example_payloads_decode() -> None:
