@@ -5,9 +5,11 @@ controller: the arm configuration that would hold the new target is predicted by
 controller's own linearized step from the current configuration (so the prediction follows the
 branch the controller would follow), w = sqrt(det(B Bᵀ)) is computed there, and the command is
 refused when w would fall below the threshold, unless it raises w (moving away from a
-singularity must stay possible). Targets outside the tank, configurations beyond the joint
-limits, magnets closer than a minimum distance, and non-finite or oversized deltas are refused
-too. Every decision says why, with w now and w predicted.
+singularity must stay possible). Targets outside the scene's workspace (the tank's box, or the
+stomach's lumen with room for the capsule: :mod:`sim.workspace`), magnets inside the tank or the
+patient's body, configurations beyond the joint limits, magnets closer than a minimum
+distance, and non-finite or oversized deltas are refused too. Every decision says why, with w
+now and w predicted.
 
 Pure functions: the same inputs give the same decision.
 """
@@ -26,6 +28,7 @@ from sim.controller.capsule_controller import constrained_joint_step, heading_st
 from sim.controller.lsq import singularity_metric
 from sim.frames import capsule_frame, rotation_from_vector
 from sim.params import Params
+from sim.workspace import StomachWorkspace, TankWorkspace
 
 
 class JogKind(StrEnum):
@@ -69,6 +72,9 @@ class GateLimits:
         tank_margin_m: Targets keep this far from the tank's walls, floor and surface [m].
         magnet_clearance_m: The magnet's centre stays this far above the tank's top [m].
         joint_margin_rad: Predicted joints stay this far inside their limits [rad].
+        workspace: The scene's workspace checks (:mod:`sim.workspace`, e.g. from
+            :func:`sim.scene.scene_setup`); None = the tank of the parameters, with the margins
+            above.
     """
 
     w_threshold: float = 2.0
@@ -78,6 +84,7 @@ class GateLimits:
     tank_margin_m: float = 0.012
     magnet_clearance_m: float = 0.02
     joint_margin_rad: float = 0.05
+    workspace: TankWorkspace | StomachWorkspace | None = None
 
 
 @dataclass(frozen=True)
@@ -229,17 +236,11 @@ def _judge_target(arm, params, limits, q_rad, new_target_m, new_heading, w_now, 
     if h_norm < 1e-6:
         return _refuse(GateCode.NON_FINITE, "target heading has zero length", w_now, None)
     new_heading = new_heading / h_norm
-    lo = params.scene.tank_min_m + limits.tank_margin_m
-    hi = params.scene.tank_max_m - limits.tank_margin_m
-    if (new_target_m < lo).any() or (new_target_m > hi).any():
-        mm = np.round(new_target_m * 1e3, 1).tolist()
-        return _refuse(
-            GateCode.OUT_OF_TANK,
-            f"target {mm} mm is outside the tank (keeping {limits.tank_margin_m * 1e3:.0f} mm "
-            "from its walls)",
-            w_now,
-            None,
-        )
+    space = limits.workspace or TankWorkspace(
+        params, limits.tank_margin_m, limits.magnet_clearance_m
+    )
+    if (outside := space.check_target(new_target_m)) is not None:
+        return _refuse(GateCode.OUT_OF_TANK, outside.reason, w_now, None)
     pred = predict_holding_configuration(
         arm, params, q_rad, new_target_m, new_heading, weights=weights
     )
@@ -274,14 +275,8 @@ def _judge_target(arm, params, limits, q_rad, new_target_m, new_heading, w_now, 
             w_now,
             w_pred,
         )
-    if magnet[2] < params.scene.tank_max_m[2] + limits.magnet_clearance_m:
-        return _refuse(
-            GateCode.TOO_CLOSE,
-            f"magnet would dip to {magnet[2] * 1e3:.0f} mm, into the tank (top at "
-            f"{params.scene.tank_max_m[2] * 1e3:.0f} mm)",
-            w_now,
-            w_pred,
-        )
+    if (inside := space.check_magnet(magnet)) is not None:
+        return _refuse(GateCode.TOO_CLOSE, inside.reason, w_now, w_pred)
     w_gate = min(w_pred, pred.w_min_along)
     if w_gate < limits.w_threshold and w_pred <= w_now:
         return _refuse(

@@ -87,6 +87,8 @@ class PlantParams:
     dt_s: float
     contact_baumgarte: float
     contact_slop_m: float
+    friction_tank: float
+    friction_stomach: float
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ import numpy as np
 from sim.arm.model import ArmMagnet
 from sim.arm.servo import JointServo
 from sim.controller.capsule_controller import CapsuleController, ControllerConfig, ControlStep
+from sim.errors import InvalidInputError
 from sim.estimation.ekf import CapsuleEKF, EKFConfig
 from sim.estimation.estimator_model import ModelAcceleration
 from sim.estimation.localization import LocalizationStatus, PositionSensor, SensorConfig
@@ -31,6 +32,8 @@ from sim.plant.capsule import CapsulePlant
 from sim.plant.fields import FieldModel, MagnetState, magnet_state, make_field
 from sim.scenario.maneuvers import Maneuver
 from sim.scenario.presets import PresetRunner, PresetState, hover_configuration
+from sim.scene import Scene, scene_setup
+from sim.workspace import WorkspaceViolation
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -49,6 +52,8 @@ class SimulationConfig:
             between a tick's start and end are interpolated from one forward kinematics per
             tick: the arm moves < 1 mm per tick in normal operation.
         seed: Seed of every random stream (sensor noise and dropouts).
+        scene: Where the capsule swims (:class:`sim.scene.Scene`): its walls for the plant, its
+            workspace for the gate (unless ``gate.workspace`` is given), its home point.
     """
 
     field_model: FieldModel = FieldModel.DISTORTED
@@ -58,6 +63,7 @@ class SimulationConfig:
     localization_timeout_s: float = 0.3
     magnet_update_hz: float = 125.0
     seed: int = 0
+    scene: Scene = Scene.TANK
 
 
 @dataclass(frozen=True)
@@ -102,7 +108,18 @@ class Simulation:
         self.params = params or load_params()
         self.config = config or SimulationConfig()
         self.arm = arm or ArmMagnet(self.params)
-        self.plant = CapsulePlant(self.params, make_field(self.config.field_model, self.params))
+        gate = self.config.gate
+        self.setup = scene_setup(
+            self.config.scene,
+            self.params,
+            tank_margin_m=gate.tank_margin_m,
+            magnet_clearance_m=gate.magnet_clearance_m,
+        )
+        if gate.workspace is None:
+            self.config = replace(self.config, gate=replace(gate, workspace=self.setup.workspace))
+        self.plant = CapsulePlant(
+            self.params, make_field(self.config.field_model, self.params), walls=self.setup.walls
+        )
         self.sensor = PositionSensor(self.config.sensor, seed=self.config.seed)
         self.controller = CapsuleController(self.arm, self.params, self.config.controller)
         self._model = ModelAcceleration(self.params, self.plant.body)
@@ -112,14 +129,15 @@ class Simulation:
     # -- lifecycle ------------------------------------------------------------------------------
 
     def restart(self, q_rad: np.ndarray | None = None) -> None:
-        """Capsule resting on the tank floor below the magnet, arm at the hover configuration."""
+        """Capsule resting on the wall below home (the tank's floor, the stomach's posterior
+        wall), arm at the hover configuration."""
         cfg = self.config.controller
         q0 = self._q_hover if q_rad is None else self.arm.check_q(q_rad)
         self.servo = JointServo(self.arm, q0, cfg.period_s)
         self._magnet = magnet_state(self.arm, self.servo.q_rad, self.params.distortion)
         self.plant.field = make_field(self.config.field_model, self.params)
         p = self._magnet.position_m
-        h0 = aligned_heading(np.asarray(self.params.scene.tank_center_m) - p, self._magnet.dipole)
+        h0 = aligned_heading(self.setup.home_m - p, self._magnet.dipole)
         self.plant.reset(heading=h0)
         self.sensor.reset()
         start = self.plant.state.position_m
@@ -129,7 +147,7 @@ class Simulation:
             start, t_s=0.0, position_std_m=0.005, config=EKFConfig(max_step_s=0.025)
         )
         self.controller.reset()
-        self._set_target(np.asarray(self.params.scene.tank_center_m, dtype=float), DOWN.copy())
+        self._set_target(self.setup.home_m.copy(), DOWN.copy())
         self.preset: PresetRunner | None = None
         self.estop = False
         self.localization = LocalizationStatus.OK
@@ -190,6 +208,17 @@ class Simulation:
             return np.asarray(self.preset.maneuver.weights)
         return np.asarray(self.config.controller.weights)
 
+    def maneuver_violation(
+        self, maneuver: Maneuver, samples: int = 200
+    ) -> WorkspaceViolation | None:
+        """The first point of ``maneuver``'s reference path the workspace refuses, or None."""
+        workspace = self.config.gate.workspace
+        for t in np.linspace(0.0, maneuver.duration_s, samples):
+            violation = workspace.check_target(maneuver.reference(float(t)).position_m)
+            if violation is not None:
+                return violation
+        return None
+
     def start_preset(self, maneuver: Maneuver) -> None:
         """Play a maneuver from now; its reference replaces the target while it runs."""
         self.preset = PresetRunner(maneuver, self._t)
@@ -223,6 +252,8 @@ class Simulation:
         sensor = changes.pop("sensor", None)
         controller = changes.pop("controller", None)
         gate = changes.pop("gate", None)
+        if "scene" in changes and changes["scene"] != self.config.scene:
+            raise InvalidInputError("scene", changes["scene"], f"{self.config.scene} (fixed)")
         new = replace(self.config, **changes)
         if sensor is not None:
             new = replace(new, sensor=sensor)
@@ -232,6 +263,8 @@ class Simulation:
             self.controller.config = controller
             self.controller.reconfigure()
         if gate is not None:
+            if gate.workspace is None:  # the scene's workspace stays
+                gate = replace(gate, workspace=self.config.gate.workspace)
             new = replace(new, gate=gate)
         if new.field_model != self.config.field_model:
             self.plant.field = make_field(new.field_model, self.params)

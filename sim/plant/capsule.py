@@ -1,4 +1,5 @@
-"""The simulated plant: the capsule as a rigid body in the water tank, driven by a truth field.
+"""The simulated plant: the capsule as a rigid body in water (the tank or the stomach), driven by
+a truth field.
 
 Frames and state. World frame = the arm's base, z up. The capsule's body frame has its principal
 axis — the direction of its magnet's moment, its "heading" — along body **+z**; the orientation
@@ -14,12 +15,15 @@ Forces (constants and their sources in :mod:`sim.plant.body_model`):
 * drag, linear + quadratic per body axis, and added mass, with Kirchhoff's equations for a body in
   an ideal fluid (Lamb §124): P = M v, L = J ω in the body frame,
   dP/dt + ω × P = F, dL/dt + ω × L + v × P = τ (the v × P term is the Munk moment);
-* contacts with the tank's floor and walls (and the box's top, the water surface as a lid): the
-  capsule's contact shape is the sphere-swept segment of its length and diameter (radius b = D/2
-  around a segment of half-length L/2 − b), friction-free, inelastic. Non-penetration is solved at
-  the velocity level (sequential impulses at the segment's end spheres, with speculative contacts
-  and Baumgarte correction, including the angular response), then a position guard moves the
-  capsule back inside should anything remain: the capsule never leaves the tank box.
+* contacts with the walls of the scene (:mod:`sim.plant.walls`: the tank's floor, walls and
+  lid, or the stomach's mucosa), one path for all, through the walls' signed distance grid: the
+  capsule's contact shape is its real one, the sphere-swept segment of its length and diameter
+  (radius b = D/2 around a segment of half-length L/2 − b), tested at
+  :data:`~sim.plant.capsule_kernel.SEGMENT_SAMPLES` points along the segment; inelastic normal
+  response and Coulomb friction (coefficient per scene, ``[plant] friction_*``). Contacts are
+  solved at the velocity level (sequential impulses with speculative contacts and Baumgarte
+  correction, including the angular response), then a position guard moves the capsule back
+  along the wall's normal should anything remain: the capsule never leaves its walls.
 
 Integration: semi-implicit (symplectic) Euler at ``dt_s`` (default 1 kHz): forces at the start of
 the step, velocities updated with the drag treated implicitly (lagged quadratic coefficient), then
@@ -45,8 +49,16 @@ from sim.errors import InvalidInputError, OutOfRangeError, ZeroVectorError
 from sim.magnetics.dipole import MU0
 from sim.params import Params
 from sim.plant.body_model import CapsuleBody, capsule_body
-from sim.plant.capsule_kernel import MAX_OMEGA_DT, MAX_SUBSTEPS, advance, body_vector, substep
+from sim.plant.capsule_kernel import (
+    MAX_OMEGA_DT,
+    MAX_SUBSTEPS,
+    SEGMENT_SAMPLES,
+    advance,
+    body_vector,
+    substep,
+)
 from sim.plant.fields import DipoleField, MagnetState, TruthField
+from sim.plant.walls import Walls, tank_walls
 from sim.validation import positive_scalar, unit_vector3, vector3
 
 #: Slowest allowed plant rate is 1 kHz.
@@ -130,16 +142,21 @@ def heading_quaternion(heading: np.ndarray) -> tuple[float, float, float, float]
 
 
 class CapsulePlant:
-    """The capsule in the tank (module docstring).
+    """The capsule in its scene's walls (module docstring).
 
     Args:
-        params: Parameter set (capsule, scene = the tank box, plant = water and drag).
+        params: Parameter set (capsule, scene = the tank box, plant = water, drag, contacts).
         field: The truth field (default: the point dipole).
         dt_s: Integration step [s], at most 1 ms (default ``params.plant.dt_s``).
+        walls: What the capsule can touch (default: the tank of ``params``).
     """
 
     def __init__(
-        self, params: Params, field: TruthField | None = None, dt_s: float | None = None
+        self,
+        params: Params,
+        field: TruthField | None = None,
+        dt_s: float | None = None,
+        walls: Walls | None = None,
     ) -> None:
         self.params = params
         self.body: CapsuleBody = capsule_body(params)
@@ -148,21 +165,23 @@ class CapsulePlant:
         if dt > MAX_DT_S:
             raise OutOfRangeError("dt_s", dt, f"a step ≤ {MAX_DT_S} s (plant rate ≥ 1 kHz)")
         self.dt_s = dt
-        self._lo = tuple(float(c) for c in params.scene.tank_min_m)
-        self._hi = tuple(float(c) for c in params.scene.tank_max_m)
+        self.walls = tank_walls(params) if walls is None else walls
+        if not isinstance(self.walls, Walls):
+            raise InvalidInputError("walls", walls, "a sim.plant.walls.Walls")
         b = self.body
-        if any(h - lo < 2.0 * b.semi_axis_a_m for lo, h in zip(self._lo, self._hi, strict=True)):
-            raise OutOfRangeError("tank_size_m", params.scene.tank_size_m, "room for the capsule")
-        # The kernel's constant arrays (layout in sim.plant_kernel).
+        # The kernel's constant arrays (layout in sim.plant.capsule_kernel).
         self._body = body_vector(b)
-        self._box = np.array(
+        self._grid = np.ascontiguousarray(self.walls.grid.values_m, dtype=np.float64)
+        self._wall = np.array(
             [
-                *self._lo,
-                *self._hi,
+                *self.walls.grid.meta,
                 float(params.plant.contact_slop_m),
                 float(params.plant.contact_baumgarte),
+                float(self.walls.friction),
             ]
         )
+        if self._clearance_m(self.walls.rest_above_m, (1.0, 0.0, 0.0, 0.0)) < 0.0:
+            raise OutOfRangeError("walls", self.walls.rest_above_m, "room for the capsule there")
         self._omega2 = 0.0
         self.reset()
 
@@ -186,25 +205,27 @@ class CapsulePlant:
         velocity_m_s: np.ndarray | None = None,
         angular_velocity_rad_s: np.ndarray | None = None,
     ) -> CapsuleState:
-        """Place the capsule; default: resting on the tank floor's centre, heading +x.
+        """Place the capsule; default: heading +x, resting on the first wall straight below the
+        walls' ``rest_above_m`` (the tank's floor centre, or the stomach's wall below home).
 
         Raises :class:`OutOfRangeError` if the capsule (its swept sphere) would not be inside
-        the tank box.
+        the walls.
         """
         q = heading_quaternion(np.array([1.0, 0.0, 0.0]) if heading is None else heading)
         if position_m is None:
-            c = self.params.scene.tank_center_m
-            p = (float(c[0]), float(c[1]), self._lo[2] + self._half_extent(q, 2))
+            p = self._rest_below(self.walls.rest_above_m, q)
         else:
             arr = vector3("position_m", position_m)
             if arr.shape != (3,):
                 raise InvalidInputError("position_m", position_m, "a 3-vector [m]")
             p = tuple(float(c) for c in arr)
-            for k in range(3):
-                ext = self._half_extent(q, k)
-                lo, hi = self._lo[k] + ext, self._hi[k] - ext
-                if not lo - CONTAINMENT_TOL_M <= p[k] <= hi + CONTAINMENT_TOL_M:
-                    raise OutOfRangeError("position_m", position_m, f"axis {k} within [{lo}, {hi}]")
+            clearance = self._clearance_m(np.array(p), q)
+            if clearance < -CONTAINMENT_TOL_M:
+                raise OutOfRangeError(
+                    "position_m",
+                    position_m,
+                    f"a capsule inside the walls (it would reach {-clearance * 1e3:.2f} mm in)",
+                )
         v = self._vec_or_zero("velocity_m_s", velocity_m_s)
         w = self._vec_or_zero("angular_velocity_rad_s", angular_velocity_rad_s)
         qw, qx, qy, qz = q
@@ -302,9 +323,18 @@ class CapsulePlant:
                 return
             sources = source_array(magnet_state)
         omega2 = advance(
-            self._s, sources, ext, self._body, self._box, self.dt_s, n, self._omega2, self._last
+            self._s,
+            sources,
+            ext,
+            self._body,
+            self._grid,
+            self._wall,
+            self.dt_s,
+            n,
+            self._omega2,
+            self._last,
         )
-        if omega2 < 0.0:  # the capsule sat on a dipole: impossible inside the tank
+        if omega2 < 0.0:  # the capsule sat on a dipole: impossible inside the walls
             raise ZeroVectorError("p", self._s[:3].copy(), "a capsule away from the magnets")
         self._omega2 = omega2
         self._steps += n
@@ -325,14 +355,42 @@ class CapsulePlant:
                     magnet_state, px, py, pz, mc * ux, mc * uy, mc * uz
                 )
                 self._omega2 = substep(
-                    s, np.array(wrench), True, pa, ext, self._body, self._box, h, self._last
+                    s,
+                    np.array(wrench),
+                    True,
+                    pa,
+                    ext,
+                    self._body,
+                    self._grid,
+                    self._wall,
+                    h,
+                    self._last,
                 )
             self._steps += 1
 
-    def _half_extent(self, q: tuple[float, float, float, float], k: int) -> float:
-        """Half-extent of the swept sphere along world axis k for orientation q [m]."""
-        u = _rotate(*q, 0.0, 0.0, 1.0)
-        return abs(u[k]) * self.body.segment_half_length_m + self.body.radius_m
+    def _clearance_m(self, centre_m: np.ndarray, q: tuple[float, float, float, float]) -> float:
+        """Smallest (distance to the wall − radius) [m] over the axis points the kernel tests."""
+        u = np.array(_rotate(*q, 0.0, 0.0, 1.0))
+        hl = self.body.segment_half_length_m
+        z = hl * np.linspace(-1.0, 1.0, SEGMENT_SAMPLES)
+        d = self.walls.grid.distance_m(np.asarray(centre_m, dtype=float) + z[:, None] * u)
+        return float((-d).min()) - self.body.radius_m
+
+    def _rest_below(
+        self, start_m: np.ndarray, q: tuple[float, float, float, float]
+    ) -> tuple[float, float, float]:
+        """The centre straight below ``start_m`` where the capsule first touches a wall."""
+        x, y, top = (float(c) for c in start_m)
+        bottom = float(self.walls.grid.origin_m[2])
+        if self._clearance_m(np.array([x, y, top]), q) < 0.0:
+            raise OutOfRangeError("rest_above_m", start_m, "a point with room for the capsule")
+        for _ in range(60):  # bisection to ≈ 1e-12 m: inside at `top`, touching below `bottom`
+            mid = 0.5 * (top + bottom)
+            if self._clearance_m(np.array([x, y, mid]), q) >= 0.0:
+                top = mid
+            else:
+                bottom = mid
+        return x, y, top
 
     @staticmethod
     def _vec_or_zero(name: str, value: np.ndarray | None) -> tuple[float, float, float]:

@@ -12,7 +12,10 @@ Data layout (float64 arrays, built by :class:`sim.plant.capsule.CapsulePlant`):
 * state ``s`` (13,): position [m], velocity [m/s] (world), quaternion (w, x, y, z) world from
   body, angular velocity [rad/s] (body frame). Body +z = the capsule's principal axis.
 * ``body`` (:data:`BODY_FIELDS`,): the :class:`sim.plant.body_model.CapsuleBody` constants.
-* ``box`` (8,): tank minimum (3) and maximum (3) corners [m], contact slop [m], Baumgarte β.
+* ``grid`` (nx, ny, nz): the walls' signed distance [m] at grid nodes, negative in the free
+  space (:class:`sim.anatomy.sdf.DistanceGrid`: the tank's box or the stomach's mesh).
+* ``wall`` (:data:`WALL_FIELDS`,): the grid's origin (3) [m], 1/spacing [1/m], node counts (3),
+  then contact slop [m], Baumgarte β, Coulomb friction coefficient μ.
 * ``sources`` (k, 6): point dipoles (position [m], moment [A·m²]) whose field the capsule feels
   (the actuator, then any induced dipoles of the DISTORTED model); k = 0 for no magnet.
 * ``last`` (21,): world-frame parts of the last substep: magnetic force, magnetic torque,
@@ -26,13 +29,33 @@ import math
 import numpy as np
 from numba import njit
 
+from sim.anatomy.sdf import grid_lookup
 from sim.magnetics.dipole import MU0
 
 #: ω_n·dt per substep at most (stability of the explicit magnetic stiffness needs < 2).
 MAX_OMEGA_DT = 0.3
 MAX_SUBSTEPS = 200
 #: Contact solver sweeps (projected Gauss–Seidel) when more than one contact is active.
-CONTACT_ITERATIONS = 4
+CONTACT_ITERATIONS = 12
+#: Points along the capsule's segment tested against the walls (ends included). Between two
+#: of them the swept spheres' union dips by r − √(r² − (Δ/2)²) ≈ 0.25 mm (r = 5.5 mm,
+#: Δ = 3.25 mm): a wall ridge narrower than that could press that far in.
+SEGMENT_SAMPLES = 5
+#: Position-guard passes (each moves the capsule out along the worst point's wall normal).
+GUARD_PASSES = 4
+#: Order of the ``wall`` array.
+WALL_FIELDS = (
+    "origin_x_m",
+    "origin_y_m",
+    "origin_z_m",
+    "inverse_spacing_1_m",
+    "nodes_x",
+    "nodes_y",
+    "nodes_z",
+    "contact_slop_m",
+    "contact_baumgarte",
+    "friction_coefficient",
+)
 
 #: Order of the constants in the ``body`` array (names of :class:`CapsuleBody` fields).
 BODY_FIELDS = (
@@ -102,7 +125,7 @@ def principal_axis(s):
 
 
 @njit(cache=True)
-def advance(s, sources, ext, body, box, dt, n_steps, omega2, last):
+def advance(s, sources, ext, body, grid, wall, dt, n_steps, omega2, last):
     """``n_steps`` steps of ``dt`` [s] under the point-dipole ``sources``; returns ω_n² [1/s²].
 
     Each step is split into substeps so that ω_n·dt_sub ≤ :data:`MAX_OMEGA_DT`, ω_n² taken
@@ -131,12 +154,12 @@ def advance(s, sources, ext, body, box, dt, n_steps, omega2, last):
                 w[4] = MU0 * (mz * hx - mx * hz)
                 w[5] = MU0 * (mx * hy - my * hx)
                 w[6], w[7], w[8] = hx, hy, hz
-            omega2 = substep(s, w, has_magnet, pa, ext, body, box, h, last)
+            omega2 = substep(s, w, has_magnet, pa, ext, body, grid, wall, h, last)
     return omega2
 
 
 @njit(cache=True)
-def substep(s, w, has_magnet, pa, ext, body, box, dt, last):
+def substep(s, w, has_magnet, pa, ext, body, grid, wall, dt, last):
     """Advance ``s`` by ``dt`` [s] under the magnetic wrench ``w`` = (f [N], τ [N·m], H [A/m]).
 
     Implicit drag, contacts, motion, the position guard (the :mod:`sim.plant.capsule` scheme).
@@ -207,23 +230,17 @@ def substep(s, w, has_magnet, pa, ext, body, box, dt, last):
     dbx, dby, dbz = -c_t * nvx, -c_t * nvy, -c_a * nvz
     dtx, dty, dtz = -c_rt * nwx, -c_rt * nwy, -c_ra * nwz
 
-    # Contacts: sequential impulses at the segment's end spheres (friction-free, inelastic).
-    hl, rad, slop = body[14], body[15], box[6]
+    # Contacts: sequential impulses at points along the segment, against the walls' distance
+    # field (normal response and Coulomb friction); only when the centre is within reach.
+    hl, rad, slop = body[14], body[15], wall[7]
     speed = math.sqrt(nvx * nvx + nvy * nvy + nvz * nvz)
     spin = math.sqrt(nwx * nwx + nwy * nwy + nwz * nwz)
     reach = rad + hl + slop + 2.0 * dt * (speed + (hl + rad) * spin)
-    cfx = cfy = cfz = ctx = cty = 0.0
-    if (
-        px - box[0] < reach
-        or box[3] - px < reach
-        or py - box[1] < reach
-        or box[4] - py < reach
-        or pz - box[2] < reach
-        or box[5] - pz < reach
-    ):
+    cfx = cfy = cfz = ctx = cty = ctz = 0.0
+    if -grid_lookup(grid, wall, px, py, pz)[0] < reach:
         rows = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
-        nvx, nvy, nvz, nwx, nwy, cfx, cfy, cfz, ctx, cty = _contacts(
-            body, box, dt, px, py, pz, rows, reach, nvx, nvy, nvz, nwx, nwy, nwz
+        nvx, nvy, nvz, nwx, nwy, nwz, cfx, cfy, cfz, ctx, cty, ctz = _contacts(
+            body, grid, wall, dt, px, py, pz, rows, nvx, nvy, nvz, nwx, nwy, nwz
         )
 
     # Back to the world frame, then move: p += dt v, q ← q ⊗ exp(ω_b dt / 2).
@@ -247,19 +264,32 @@ def substep(s, w, has_magnet, pa, ext, body, box, dt, last):
         n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         qw, qx, qy, qz = qw * n, qx * n, qy * n, qz * n
 
-    # Position guard: the swept sphere stays inside the box whatever happened above.
+    # Position guard: whatever happened above, no tested point ends within the capsule's
+    # radius of the wall (moved out along the worst point's normal, the velocity into it dropped).
     s[6], s[7], s[8], s[9] = qw, qx, qy, qz
     s[10], s[11], s[12] = nwx, nwy, nwz
     s[0], s[1], s[2], s[3], s[4], s[5] = px, py, pz, vx, vy, vz
     ux, uy, uz = principal_axis(s)
-    for k in range(3):
-        extent = abs((ux, uy, uz)[k]) * hl + rad
-        if s[k] < box[k] + extent:
-            s[k] = box[k] + extent
-            s[3 + k] = max(s[3 + k], 0.0)
-        elif s[k] > box[3 + k] - extent:
-            s[k] = box[3 + k] - extent
-            s[3 + k] = min(s[3 + k], 0.0)
+    for _ in range(GUARD_PASSES):
+        worst, nx, ny, nz = 0.0, 0.0, 0.0, 0.0
+        for i in range(SEGMENT_SAMPLES):
+            zb = hl * (2.0 * i / (SEGMENT_SAMPLES - 1) - 1.0)
+            d, gx, gy, gz = grid_lookup(grid, wall, s[0] + zb * ux, s[1] + zb * uy, s[2] + zb * uz)
+            gap = -d - rad
+            if gap < worst:
+                g = math.sqrt(gx * gx + gy * gy + gz * gz)
+                if g > 0.0:
+                    worst, nx, ny, nz = gap, -gx / g, -gy / g, -gz / g
+        if worst >= 0.0:
+            break
+        s[0] -= worst * nx
+        s[1] -= worst * ny
+        s[2] -= worst * nz
+        vn = s[3] * nx + s[4] * ny + s[5] * nz
+        if vn < 0.0:
+            s[3] -= vn * nx
+            s[4] -= vn * ny
+            s[5] -= vn * nz
 
     last[0], last[1], last[2] = fmx, fmy, fmz
     last[3], last[4], last[5] = tmx, tmy, tmz
@@ -273,60 +303,66 @@ def substep(s, w, has_magnet, pa, ext, body, box, dt, last):
     last[15] = r00 * cfx + r01 * cfy + r02 * cfz
     last[16] = r10 * cfx + r11 * cfy + r12 * cfz
     last[17] = r20 * cfx + r21 * cfy + r22 * cfz
-    last[18] = r00 * ctx + r01 * cty
-    last[19] = r10 * ctx + r11 * cty
-    last[20] = r20 * ctx + r21 * cty
+    last[18] = r00 * ctx + r01 * cty + r02 * ctz
+    last[19] = r10 * ctx + r11 * cty + r12 * ctz
+    last[20] = r20 * ctx + r21 * cty + r22 * ctz
     return omega2
 
 
 @njit(cache=True)
-def _contacts(body, box, dt, px, py, pz, rows, reach, nvx, nvy, nvz, nwx, nwy, nwz):
-    """Velocity-level non-penetration with the box's planes near the capsule (body frame).
+def _contacts(body, grid, wall, dt, px, py, pz, rows, nvx, nvy, nvz, nwx, nwy, nwz):
+    """Velocity-level non-penetration and friction with the walls near the capsule (body frame).
 
-    For each end sphere (body (0, 0, ±hl), radius rad) and each near plane with inward normal n:
-    gap g = distance − rad. A contact is kept if the point would come within ``slop`` this step;
-    its target normal velocity is −g/dt for g > 0 (speculative: close the gap, no more) and a
-    Baumgarte push β (−g − slop)/dt out of a penetration. Projected Gauss–Seidel on the
-    accumulated impulses λ ≥ 0 (Catto's sequential impulses), with the angular response:
-    K = n·M⁻¹n + (r×n)·J⁻¹(r×n). Returns the new velocities and the contact force and torque
-    (λ/dt, body frame).
+    At each of :data:`SEGMENT_SAMPLES` points along the segment (body (0, 0, z)), the walls'
+    distance d and gradient give the gap g = −d − rad and the inward normal n = −∇d/‖∇d‖. A
+    contact is kept if the point would come within ``slop`` this step; its target normal
+    velocity is −g/dt for g > 0 (speculative: close the gap, no more) and a Baumgarte push
+    β (−g − slop)/dt out of a penetration. Projected Gauss–Seidel on the accumulated impulses
+    (Catto's sequential impulses): normal λ ≥ 0 with K = n·M⁻¹n + (r×n)·J⁻¹(r×n), then the
+    tangential impulse of the contact point (r = (0, 0, z) − rad n) towards zero slip, clamped
+    to Coulomb's disc ‖λ_t‖ ≤ μ λ. Returns the new velocities and the contact force and torque
+    (impulse/dt, body frame).
     """
-    mt, ma, jt = body[1], body[2], body[3]
+    mt, ma, jt, ja = body[1], body[2], body[3], body[4]
     hl, rad = body[14], body[15]
-    slop, beta = box[6], box[7]
-    # Rows: n_b (3), r × n (2), target normal velocity, 1/K, accumulated impulse λ.
-    contacts = np.empty((12, 8))
+    slop, beta, mu = wall[7], wall[8], wall[9]
+    # Columns: n_b (3), r × n (2: its z part is 0), target, 1/K, λ, t1 (3), t2 (3), r × t1 (3),
+    # r × t2 (3), 1/K_t1, 1/K_t2, λ_t1, λ_t2.
+    contacts = np.empty((SEGMENT_SAMPLES, 24))
     count = 0
-    centre = (px, py, pz)
-    for k in range(3):
-        ck = centre[k]
-        near_lo, near_hi = ck - box[k] < reach, box[3 + k] - ck < reach
-        if not (near_lo or near_hi):
+    ux, uy, uz = rows[0, 2], rows[1, 2], rows[2, 2]
+    for i in range(SEGMENT_SAMPLES):
+        zb = hl * (2.0 * i / (SEGMENT_SAMPLES - 1) - 1.0)
+        d, gx, gy, gz = grid_lookup(grid, wall, px + zb * ux, py + zb * uy, pz + zb * uz)
+        g = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if g == 0.0:
             continue
-        rk0, rk1, rk2 = rows[k, 0], rows[k, 1], rows[k, 2]  # world axis k in body coordinates
-        for end in (hl, -hl):
-            ek = ck + end * rk2
-            for side in range(2):
-                if side == 0:
-                    sign, gap, near = 1.0, ek - box[k] - rad, near_lo
-                else:
-                    sign, gap, near = -1.0, box[3 + k] - ek - rad, near_hi
-                if not near:
-                    continue
-                nbx, nby, nbz = sign * rk0, sign * rk1, sign * rk2
-                # r × n with r = (0, 0, end) − rad n: the rad n part drops out.
-                rnx, rny = -end * nby, end * nbx
-                vn = nbx * nvx + nby * nvy + nbz * nvz + nwx * rnx + nwy * rny
-                if gap + dt * vn > slop:
-                    continue
-                target = -gap / dt if gap > 0.0 else beta * max(-gap - slop, 0.0) / dt
-                inv_k = 1.0 / (
-                    (nbx * nbx + nby * nby) / mt + nbz * nbz / ma + (rnx * rnx + rny * rny) / jt
-                )
-                c = contacts[count]
-                c[0], c[1], c[2], c[3], c[4] = nbx, nby, nbz, rnx, rny
-                c[5], c[6], c[7] = target, inv_k, 0.0
-                count += 1
+        gap = -d - rad
+        nx, ny, nz = -gx / g, -gy / g, -gz / g
+        nbx = rows[0, 0] * nx + rows[1, 0] * ny + rows[2, 0] * nz
+        nby = rows[0, 1] * nx + rows[1, 1] * ny + rows[2, 1] * nz
+        nbz = rows[0, 2] * nx + rows[1, 2] * ny + rows[2, 2] * nz
+        rnx, rny = -zb * nby, zb * nbx
+        vn = nbx * nvx + nby * nvy + nbz * nvz + nwx * rnx + nwy * rny
+        if gap + dt * vn > slop:
+            continue
+        c = contacts[count]
+        c[0], c[1], c[2], c[3], c[4] = nbx, nby, nbz, rnx, rny
+        c[5] = -gap / dt if gap > 0.0 else beta * max(-gap - slop, 0.0) / dt
+        c[6] = 1.0 / ((nbx * nbx + nby * nby) / mt + nbz * nbz / ma + (rnx * rnx + rny * rny) / jt)
+        c[7] = 0.0
+        # Tangent basis ⊥ n, and r × t for the contact point on the capsule's surface.
+        if abs(nbz) < 0.9:
+            ax, ay, az = 0.0, 0.0, 1.0
+        else:
+            ax, ay, az = 1.0, 0.0, 0.0
+        t1x, t1y, t1z = _unit_cross(nbx, nby, nbz, ax, ay, az)
+        t2x, t2y, t2z = nby * t1z - nbz * t1y, nbz * t1x - nbx * t1z, nbx * t1y - nby * t1x
+        rx, ry, rz = -rad * nbx, -rad * nby, zb - rad * nbz
+        _tangent_row(c, 0, t1x, t1y, t1z, rx, ry, rz, body)
+        _tangent_row(c, 1, t2x, t2y, t2z, rx, ry, rz, body)
+        c[22], c[23] = 0.0, 0.0
+        count += 1
     for _ in range(CONTACT_ITERATIONS if count > 1 else 1):
         for i in range(count):
             c = contacts[i]
@@ -342,15 +378,50 @@ def _contacts(body, box, dt, px, py, pz, rows, reach, nvx, nvy, nvz, nwx, nwy, n
             nvz += nbz * dl / ma
             nwx += rnx * dl / jt
             nwy += rny * dl / jt
-    cfx = cfy = cfz = ctx = cty = 0.0
+            if mu <= 0.0:
+                continue
+            # Friction: each tangent towards zero slip, then the pair clamped to μ λ.
+            old1, old2 = c[22], c[23]
+            new1, new2 = old1, old2
+            for k in range(2):
+                base, rb = 8 + 3 * k, 14 + 3 * k
+                vt = (
+                    c[base] * nvx
+                    + c[base + 1] * nvy
+                    + c[base + 2] * nvz
+                    + c[rb] * nwx
+                    + c[rb + 1] * nwy
+                    + c[rb + 2] * nwz
+                )
+                if k == 0:
+                    new1 = old1 - vt * c[20]
+                else:
+                    new2 = old2 - vt * c[21]
+            limit = mu * c[7]
+            norm = math.sqrt(new1 * new1 + new2 * new2)
+            if norm > limit:
+                scale = limit / norm if norm > 0.0 else 0.0
+                new1, new2 = new1 * scale, new2 * scale
+            for k in range(2):
+                dl = (new1 - old1) if k == 0 else (new2 - old2)
+                base, rb = 8 + 3 * k, 14 + 3 * k
+                nvx += c[base] * dl / mt
+                nvy += c[base + 1] * dl / mt
+                nvz += c[base + 2] * dl / ma
+                nwx += c[rb] * dl / jt
+                nwy += c[rb + 1] * dl / jt
+                nwz += c[rb + 2] * dl / ja
+            c[22], c[23] = new1, new2
+    cfx = cfy = cfz = ctx = cty = ctz = 0.0
     for i in range(count):
         c = contacts[i]
-        lam = c[7]
-        cfx += c[0] * lam
-        cfy += c[1] * lam
-        cfz += c[2] * lam
-        ctx += c[3] * lam
-        cty += c[4] * lam
+        lam, l1, l2 = c[7], c[22], c[23]
+        cfx += c[0] * lam + c[8] * l1 + c[11] * l2
+        cfy += c[1] * lam + c[9] * l1 + c[12] * l2
+        cfz += c[2] * lam + c[10] * l1 + c[13] * l2
+        ctx += c[3] * lam + c[14] * l1 + c[17] * l2
+        cty += c[4] * lam + c[15] * l1 + c[18] * l2
+        ctz += c[16] * l1 + c[19] * l2
     inv_dt = 1.0 / dt
     return (
         nvx,
@@ -358,9 +429,31 @@ def _contacts(body, box, dt, px, py, pz, rows, reach, nvx, nvy, nvz, nwx, nwy, n
         nvz,
         nwx,
         nwy,
+        nwz,
         cfx * inv_dt,
         cfy * inv_dt,
         cfz * inv_dt,
         ctx * inv_dt,
         cty * inv_dt,
+        ctz * inv_dt,
     )
+
+
+@njit(cache=True)
+def _tangent_row(c, k, tx, ty, tz, rx, ry, rz, body):
+    """Fill contact row ``c``'s tangent ``k`` (0 or 1): t, r × t and 1/K_t."""
+    mt, ma, jt, ja = body[1], body[2], body[3], body[4]
+    cx, cy, cz = ry * tz - rz * ty, rz * tx - rx * tz, rx * ty - ry * tx
+    c[8 + 3 * k], c[9 + 3 * k], c[10 + 3 * k] = tx, ty, tz
+    c[14 + 3 * k], c[15 + 3 * k], c[16 + 3 * k] = cx, cy, cz
+    c[20 + k] = 1.0 / (
+        (tx * tx + ty * ty) / mt + tz * tz / ma + (cx * cx + cy * cy) / jt + cz * cz / ja
+    )
+
+
+@njit(cache=True)
+def _unit_cross(nx, ny, nz, ax, ay, az):
+    """The unit vector n × a (a not parallel to n)."""
+    x, y, z = ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax
+    inv = 1.0 / math.sqrt(x * x + y * y + z * z)
+    return x * inv, y * inv, z * inv
