@@ -47,7 +47,9 @@ def test_large_random_pushes_never_take_the_capsule_out_of_the_stomach(
     positions, headings = np.array(positions), np.array(headings)
     mesh = default_stomach()
     pts = _axis_points(positions, headings, plant.body.segment_half_length_m)
-    d = igl.signed_distance(pts, mesh.vertices_m, mesh.faces, igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+    d = igl.signed_distance(
+        pts, mesh.vertices_m, mesh.faces, igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
+    )[0]
     clearance = -d - plant.body.radius_m
     assert clearance.min() > -0.8e-3  # grid ≤ 0.36 mm + dip between axis samples ≤ 0.25 mm
     # It really went places: touched the wall and travelled.
