@@ -15,10 +15,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# The backend and the console, both on loopback; Ctrl-C stops both.
+# The backend (in the stomach phantom: what an operator rehearses) and the console, both on
+# loopback; Ctrl-C stops both. SCENE=tank opens the paper's tank instead.
+SCENE ?= stomach
 run: $(STAMP)
 	@trap 'kill $$srv $$app 2>/dev/null; wait 2>/dev/null' INT TERM EXIT; \
-	$(PY) -m server --port $(ZENOH_PORT) & srv=$$!; \
+	$(PY) -m server --port $(ZENOH_PORT) --scene $(SCENE) & srv=$$!; \
 	$(PY) -m app --port $(UI_PORT) --zenoh-port $(ZENOH_PORT) & app=$$!; \
 	for i in $$(seq 1 120); do \
 	  if $(PY) -c "import urllib.request as u; u.urlopen('http://127.0.0.1:$(UI_PORT)/', timeout=1)" 2>/dev/null; then break; fi; \

@@ -27,6 +27,7 @@ from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
 from sim.errors import MagcapError
 from sim.plant.fields import FieldModel
+from sim.scene import Scene
 
 log = logging.getLogger("server")
 
@@ -54,6 +55,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream (0)")
+    sim.add_argument(
+        "--scene",
+        choices=[s.value for s in Scene],
+        default=Scene.TANK.value,
+        help="where the capsule swims: the stomach phantom or the paper's tank (tank)",
+    )
     sim.add_argument(
         "--field", choices=[m.value for m in FieldModel], help="truth field model (sim's default)"
     )
@@ -103,7 +110,7 @@ def _simulation(args: argparse.Namespace):
     from sim.simulation import Simulation, SimulationConfig
     from sim.warmup import warm_up
 
-    config = SimulationConfig(seed=args.seed)
+    config = SimulationConfig(seed=args.seed, scene=Scene(args.scene))
     if args.field:
         config = replace(config, field_model=FieldModel(args.field))
     sensor = {}

@@ -15,8 +15,8 @@ bad input and floods cost microseconds and never reach the simulation lock:
 Policies: jogs and targets are refused while a preset is active (running or paused: its
 reference drives the target), while the e-stop is engaged and while localization is lost. A
 preset is started only when none is active. ``reset`` clears the e-stop, stops any preset and
-sends the capsule back to the home pose (tank centre, pointing down) through the gate; when the
-gate refuses home, the capsule holds where it is. A finished preset is stopped by the loop one
+sends the capsule back to the home pose (the scene's home, pointing down) through the gate; when
+the gate refuses home, the capsule holds where it is. A finished preset is stopped by the loop one
 tick after it reports ``done``, so that jogs work again.
 
 The gate costs one to a few milliseconds; it runs in the Zenoh callback under the simulation lock
@@ -64,7 +64,8 @@ GATE_CODES: dict[GateCode, RejectCode] = {
 """The wire's rejection code of each gate verdict."""
 
 HOME_HEADING = (0.0, 0.0, -1.0)
-"""Heading of the home pose (pointing down); its position is the tank centre."""
+"""Heading of the home pose (pointing down); its position is the scene's home point (the tank's
+centre, the stomach's body)."""
 
 _LOGGED_INTERNAL_ERRORS = 20
 """Full tracebacks are logged for this many internal errors, then one in a hundred."""
@@ -269,6 +270,10 @@ class CommandHandler:
                 return Reply.reject(cmd.seq, RejectCode.UNKNOWN_PRESET, f"unknown preset: {error}")
             except InvalidInputError as error:
                 return Reply.reject(cmd.seq, RejectCode.UNREACHABLE, f"preset unavailable: {error}")
+            if (outside := self.sim.maneuver_violation(maneuver)) is not None:
+                where = self.sim.config.scene.value
+                reason = f"preset {cmd.name!r} does not fit in the {where}: {outside.reason}"
+                return Reply.reject(cmd.seq, RejectCode.OUT_OF_TANK, reason)
         with self.lock.command():
             if bad := self._not_holder(cmd.seq, cmd.client):
                 return bad
@@ -310,7 +315,7 @@ class CommandHandler:
             self.deadman.cancel()
             sim = self.sim
             sim.reset()
-            home = np.asarray(sim.params.scene.tank_center_m, dtype=float)
+            home = sim.setup.home_m
             decision = sim.gate_target(home, np.array(HOME_HEADING))
         if not decision.accepted:
             log.info("reset: holding where the capsule is; home refused: %s", decision.reason)

@@ -45,6 +45,7 @@ from sim.estimation.localization import LocalizationStatus
 from sim.gate import JogFrame, JogKind
 from sim.plant.field_model import FieldModel
 from sim.scenario.presets import PresetState
+from sim.scene import Scene
 
 # --------------------------------------------------------------------------------------------
 # Key expressions
@@ -554,6 +555,9 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Localization settings and health."""
     field_model: FieldModel
     """Field model used as the simulation's truth."""
+    scene: Scene = Scene.TANK
+    """Where the capsule swims: ``"stomach"`` (the phantom, for rehearsal) or ``"tank"`` (the
+    paper's experiments); fixed for the backend's life (``python -m server --scene``)."""
     estop: bool
     """True while the e-stop is engaged."""
     lease: str | None
@@ -800,6 +804,7 @@ __all__ = [
     "PresetState",
     "ProtocolError",
     "RejectCode",
+    "Scene",
     "Reply",
     "ResetCommand",
     "State",

@@ -76,6 +76,7 @@ def build_state(
             age_s=float(age),
         ),
         field_model=cfg.field_model,
+        scene=cfg.scene,
         estop=bool(snap.estop),
         lease=lease,
         q_lower=v6(sim.arm.q_lower_rad),

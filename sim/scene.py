@@ -12,13 +12,15 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sim.anatomy import BodyEnvelope, StomachMesh, default_stomach, default_stomach_sdf
-from sim.params import Params
-from sim.plant.walls import Walls, stomach_walls, tank_walls
-from sim.workspace import StomachWorkspace, TankWorkspace, magnet_radius_m
+if TYPE_CHECKING:  # the enum is imported by the wire's module: it loads no geometry
+    from sim.anatomy import BodyEnvelope, StomachMesh
+    from sim.params import Params
+    from sim.plant.walls import Walls
+    from sim.workspace import StomachWorkspace, TankWorkspace
 
 #: The patient's midline lies this far to the patient's left (+x) of the pylorus [m]: the
 #: pylorus sits just right of the midline, the stomach mostly to its left.
@@ -57,6 +59,8 @@ class SceneSetup:
 
 def body_envelope(mesh: StomachMesh) -> BodyEnvelope:
     """The abdomen around the phantom (:meth:`BodyEnvelope.around`)."""
+    from sim.anatomy import BodyEnvelope
+
     return BodyEnvelope.around(
         mesh.vertices_m, float(mesh.pylorus_m[0]) + MIDLINE_LEFT_OF_PYLORUS_M
     )
@@ -71,6 +75,10 @@ def scene_setup(
     magnet_clearance_m: float = 0.02,
 ) -> SceneSetup:
     """The setup of ``scene``; margins as the gate's limits give them (:class:`GateLimits`)."""
+    from sim.anatomy import default_stomach, default_stomach_sdf
+    from sim.plant.walls import stomach_walls, tank_walls
+    from sim.workspace import StomachWorkspace, TankWorkspace, magnet_radius_m
+
     scene = Scene(scene)
     if scene is Scene.TANK:
         return SceneSetup(
@@ -102,4 +110,6 @@ def scene_setup(
 
 @functools.cache
 def _envelope() -> BodyEnvelope:
+    from sim.anatomy import default_stomach
+
     return body_envelope(default_stomach())

@@ -1,13 +1,14 @@
 """Compile (or load from numba's cache) every compiled kernel, by running the real code paths.
 
-The kernels (:mod:`sim.plant.capsule_kernel`, :mod:`sim.controller.lsq_kernel`,
-:mod:`sim.magnetics.dipole_kernel`, :mod:`sim.estimation.ekf_kernel`,
-:mod:`sim.estimation.estimator_model`) compile on first call, ≈ 20 s in all on this machine, then
-load from ``__pycache__`` in ≈ 1 s. A process that must answer in real time
-(the backend) calls :func:`warm_up` before it declares itself ready; ``make test`` and
-``make run`` call ``python -m sim.warmup`` first so that the processes they start all find a
-filled cache. Running the code paths, rather than listing signatures, compiles exactly the
-argument types (read-only arrays included) the simulation uses.
+The kernels (:mod:`sim.plant.capsule_kernel`, :mod:`sim.anatomy.sdf`,
+:mod:`sim.controller.lsq_kernel`, :mod:`sim.magnetics.dipole_kernel`,
+:mod:`sim.estimation.ekf_kernel`, :mod:`sim.estimation.estimator_model`) compile on first
+call, ≈ 20 s in all on this machine, then load from ``__pycache__`` in ≈ 1 s. A process that
+must answer in real time (the backend) calls :func:`warm_up` before it declares itself ready;
+``make test`` and ``make run`` call ``python -m sim.warmup`` first so that the processes they
+start all find a filled cache. Running the code paths, rather than listing signatures, compiles
+exactly the argument types (read-only arrays included) the simulation uses. The stomach's
+distance grid is built (and cached next to its mesh) here too.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from sim.estimation.localization import SensorConfig
 from sim.gate import JogFrame, JogKind
 from sim.params import Params, load_params
 from sim.plant.fields import FieldModel, make_field
+from sim.scene import Scene
 from sim.simulation import Simulation, SimulationConfig
 
 #: Control ticks per warm-up simulation: enough to lift off, fuse and replay measurements.
@@ -43,6 +45,11 @@ def warm_up(params: Params | None = None, arm: ArmMagnet | None = None) -> float
         for _ in range(TICKS if model is FieldModel.DISTORTED else 1):
             sim.step_control()
     sim.gate_jog(JogKind.POSITION, JogFrame.WORLD, np.array([0.0, 0.0, 0.001]))
+    # The stomach: its distance grid (built and cached next to the mesh on the first run), the
+    # plant on it, its workspace in the gate.
+    stomach = Simulation(params, SimulationConfig(scene=Scene.STOMACH), arm)
+    stomach.step_control()
+    stomach.gate_jog(JogKind.POSITION, JogFrame.WORLD, np.array([0.0, 0.0, 0.001]))
     # The point-dipole wrench on floats (tests and tools call it outside the plant's kernel).
     field = make_field(FieldModel.DIPOLE, params)
     field.force_torque_fast(sim.magnet, *(sim.magnet.position_m + [0.0, 0.0, -0.2]), 0.0, 0.0, 0.1)

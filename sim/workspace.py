@@ -65,6 +65,11 @@ def _mm(p: np.ndarray) -> list[float]:
     return np.round(np.asarray(p, dtype=float) * 1e3, 1).tolist()
 
 
+def _floor_mm(distance_m: float) -> str:
+    """A distance in mm to 0.1 mm, rounded down (so that it never reads as the limit)."""
+    return f"{math.floor(distance_m * 1e4) / 10:.1f}"
+
+
 def magnet_radius_m(params: Params) -> float:
     """Radius [m] of the sphere that encloses the actuator magnet (a cylinder)."""
     a = params.actuator
@@ -154,13 +159,13 @@ class StomachWorkspace:
         if d >= 0.0:
             kind = ViolationKind.TARGET_OUTSIDE
             reason = (
-                f"target {_mm(p)} mm is outside the stomach, {d * 1e3:.1f} mm beyond the "
-                f"{landmark.value}'s wall (the capsule needs {need:.1f} mm inside it)"
+                f"target {_mm(p)} mm is outside the stomach, {_floor_mm(d)} mm beyond the wall "
+                f"of the {landmark.value} (the capsule needs {need:.1f} mm inside it)"
             )
         else:
             kind = ViolationKind.TARGET_AT_WALL
             reason = (
-                f"target {_mm(p)} mm is {-d * 1e3:.1f} mm from the {landmark.value}'s wall "
+                f"target {_mm(p)} mm is {_floor_mm(-d)} mm from the wall of the {landmark.value} "
                 f"(the capsule needs {need:.1f} mm: its radius and a margin)"
             )
         return WorkspaceViolation(kind, p, -d, self.required_target_m, landmark, reason)

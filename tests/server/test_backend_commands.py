@@ -131,6 +131,10 @@ def test_oversized_jogs_are_refused(op: Client, fields: dict, code: proto.Reject
     assert op.latest().target_position == before
 
 
+def test_the_default_scene_is_the_tank(op: Client) -> None:
+    assert op.latest().scene is proto.Scene.TANK
+
+
 def test_targets_outside_the_tank_are_refused(op: Client) -> None:
     reply = op.cmd("target", position=[0.45, 0.0, -0.30], heading=[0.0, 0.0, -1.0])
     assert not reply.accepted and reply.code == C.OUT_OF_TANK and "tank" in reply.reason
