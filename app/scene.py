@@ -1,9 +1,12 @@
-"""The 3D view: arm, actuator magnet, tank, capsule (true, estimated, target), forces, field lines.
+"""The 3D view: arm, actuator magnet, the scene (tank, or stomach in its body), capsule (true,
+estimated, target), forces, field lines.
 
 Everything here is drawn from :class:`~server.protocol.State` messages plus fixed geometry from
-``sim`` (the URDF, the magnet's and capsule's sizes, the tank): the console never sees the
-controller. The scene is shared by every browser tab (viser's ``server.scene``); what differs
-per tab lives in :mod:`app.panel`.
+``sim`` (the URDF, the magnet's and capsule's sizes, the tank, the stomach phantom and its body
+envelope): the console never sees the controller. The state's ``scene`` says which of the tank
+and the stomach to show (the stomach's meshes are loaded the first time it is shown). The scene
+is shared by every browser tab (viser's ``server.scene``); what differs per tab lives in
+:mod:`app.panel`.
 
 Conventions: world frame = the arm's base frame, z up; the capsule's and the magnet's local z
 axes are the heading and the dipole direction (south to north).
@@ -29,6 +32,7 @@ from server import protocol as proto
 from sim.arm.model import robot_data_dir
 from sim.frames import quaternion_z_to
 from sim.params import Params
+from sim.scene import Scene
 
 FORCE_SCALE_M_PER_N = 30.0
 """Force arrows: 1 mN is drawn 30 mm long."""
@@ -63,6 +67,48 @@ class Colors:
     FORCE_TOTAL = (255, 210, 0)
     SCALE_BAR = (70, 70, 70)
     FLOOR = (200, 200, 205)
+    SKIN = (230, 190, 160)
+    #: Mucosa, one subtle shade per landmark (pinks and salmons; the checklist names them).
+    LANDMARK = {
+        "cardia": (214, 120, 130),
+        "fundus": (232, 150, 140),
+        "body": (236, 168, 158),
+        "angulus": (206, 128, 160),
+        "antrum": (238, 182, 146),
+        "pylorus": (220, 130, 112),
+    }
+
+
+STOMACH_OPACITY = 0.32
+"""The stomach's wall, translucent so that the capsule inside stays visible."""
+STOMACH_DISPLAY_FACES = 9000
+"""Faces of the stomach as drawn (a coarse copy of the phantom: the view renders in software)."""
+
+
+def envelope_lines(envelope, rings: int = 9, meridians: int = 12, points: int = 48) -> np.ndarray:
+    """(n, 2, 3) segments tracing a body envelope: rings across the body (x–z sections at
+    ``rings`` stations along y) and ``meridians`` lines along it, on its surface."""
+    c, (a, b, h) = envelope.centre_m, envelope.semi_axes_m
+    n, m = envelope.exponent_section, envelope.exponent_length
+
+    def surface(theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+        # Points of |x/a|^n + |y/b|^m + |z/h|^n = 1 at section angle θ and height y.
+        scale = np.clip(1.0 - np.abs(y / b) ** m, 0.0, None) ** (1.0 / n)
+        ct, st = np.cos(theta), np.sin(theta)
+        x = a * scale * np.sign(ct) * np.abs(ct) ** (2.0 / n)
+        z = h * scale * np.sign(st) * np.abs(st) ** (2.0 / n)
+        return np.stack([x, y + 0.0 * x, z], axis=-1) + c
+
+    segments = []
+    theta = np.linspace(0.0, 2.0 * np.pi, points + 1)
+    for y in np.linspace(-0.9 * b, 0.9 * b, rings):
+        ring = surface(theta, np.full_like(theta, y))
+        segments.append(np.stack([ring[:-1], ring[1:]], axis=1))
+    ys = np.linspace(-0.9 * b, 0.9 * b, points)
+    for t in np.linspace(0.0, 2.0 * np.pi, meridians, endpoint=False):
+        line = surface(np.full_like(ys, t), ys)
+        segments.append(np.stack([line[:-1], line[1:]], axis=1))
+    return np.concatenate(segments)
 
 
 def hex_color(rgb: tuple[int, int, int]) -> str:
@@ -266,6 +312,8 @@ class ConsoleScene:
         scene.add_light_directional("/light/key", intensity=2.8, position=(0.3, -0.6, 1.0))
         scene.add_light_hemisphere("/light/sky", intensity=1.5)
         self._add_environment()
+        self._stomach_nodes: list | None = None  # built the first time the stomach is shown
+        self.shown_scene = Scene.TANK
         self.urdf = ViserUrdf(
             server, urdf if urdf is not None else load_urdf(params), root_node_name="/arm"
         )
@@ -303,7 +351,7 @@ class ConsoleScene:
             thickness_units="screen",
         )
         # Translucent water, then its edges so that the tank stays readable from any angle.
-        scene.add_box(
+        water = scene.add_box(
             "/tank/water",
             color=Colors.TANK,
             dimensions=tuple(size),
@@ -316,13 +364,14 @@ class ConsoleScene:
             receive_shadow=False,
         )
         edges = box_edges(centre, size)
-        scene.add_line_segments(
+        tank_edges = scene.add_line_segments(
             "/tank/edges",
             points=edges.astype(np.float32),
             colors=np.tile(np.array(Colors.TANK_EDGE, dtype=np.uint8), (len(edges), 2, 1)),
             thickness=2.0,
             thickness_units="screen",
         )
+        self._tank_nodes = [water, tank_edges]
         # A 1 mN scale bar along the tank's front bottom edge, for the force arrows.
         bar_start = np.array([centre[0] + size[0] / 2 + 0.01, centre[1] - size[1] / 2, floor_z])
         bar = np.array([[bar_start, bar_start + [0.0, 1e-3 * FORCE_SCALE_M_PER_N, 0.0]]])
@@ -339,6 +388,58 @@ class ConsoleScene:
             position=tuple(bar_start + [0.0, 0.0, 0.012]),
             font_screen_scale=0.8,
         )
+
+    def _add_stomach(self) -> list:
+        """The stomach (a translucent shell, one node per landmark) and the faint body envelope."""
+        from sim.anatomy import LANDMARKS, default_stomach
+        from sim.anatomy.coarse import coarse_copy
+        from sim.scene import body_envelope
+
+        scene = self.server.scene
+        full = default_stomach()
+        mesh = coarse_copy(full, STOMACH_DISPLAY_FACES)
+        nodes = []
+        for i, landmark in enumerate(LANDMARKS):
+            faces = mesh.faces[mesh.face_landmarks == i]
+            used, inverse = np.unique(faces, return_inverse=True)
+            nodes.append(
+                scene.add_mesh_simple(
+                    f"/stomach/{landmark.value}",
+                    mesh.vertices_m[used].astype(np.float32),
+                    inverse.reshape(-1, 3).astype(np.uint32),
+                    color=Colors.LANDMARK[landmark.value],
+                    opacity=STOMACH_OPACITY,
+                    flat_shading=False,
+                    # Front faces only: from outside, the near shell; the capsule shows through.
+                    side="front",
+                    cast_shadow=False,
+                    receive_shadow=False,
+                )
+            )
+        # The envelope as contour lines: a translucent surface around the stomach would hide
+        # it (the browser's depth buffer keeps the nearer, fainter surface).
+        rings = envelope_lines(body_envelope(full))
+        nodes.append(
+            scene.add_line_segments(
+                "/stomach/body_envelope",
+                points=rings.astype(np.float32),
+                colors=np.tile(np.array(Colors.SKIN, dtype=np.uint8), (len(rings), 2, 1)),
+                thickness=1.0,
+                thickness_units="screen",
+            )
+        )
+        return nodes
+
+    def show_scene(self, scene: Scene) -> None:
+        """Show the tank or the stomach (with its body envelope), hide the other."""
+        scene = Scene(scene)
+        if scene is Scene.STOMACH and self._stomach_nodes is None:
+            self._stomach_nodes = self._add_stomach()
+        for node in self._tank_nodes:
+            node.visible = scene is Scene.TANK
+        for node in self._stomach_nodes or []:
+            node.visible = scene is Scene.STOMACH
+        self.shown_scene = scene
 
     def _add_magnet(self) -> None:
         scene = self.server.scene
@@ -531,6 +632,8 @@ class ConsoleScene:
         Poses are rounded (0.05 mm, 1e-4 rad) before they are assigned: viser skips values
         that did not change, so a capsule hovering still costs the browser no re-render.
         """
+        if s.scene != self.shown_scene:
+            self.show_scene(s.scene)
         q = np.asarray(s.q)
         if self._last_q is None or np.abs(q - self._last_q).max() > ANGLE_QUANTUM_RAD:
             self.urdf.update_cfg(q)

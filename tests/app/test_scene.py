@@ -68,6 +68,17 @@ def test_rotation_from_wxyz_matches_quaternion_z_to() -> None:
     np.testing.assert_allclose(rotation_from_wxyz(quaternion_z_to(d))[:, 2], d, atol=1e-12)
 
 
+def test_envelope_lines_lie_on_the_envelope() -> None:
+    from app.scene import envelope_lines
+    from sim.anatomy import default_stomach
+    from sim.scene import body_envelope
+
+    env = body_envelope(default_stomach())
+    lines = envelope_lines(env)
+    assert lines.shape[1:] == (2, 3) and len(lines) > 400
+    np.testing.assert_allclose(env.implicit(lines.reshape(-1, 3)), 0.0, atol=1e-9)
+
+
 def test_box_edges() -> None:
     edges = box_edges(np.zeros(3), np.array([2.0, 2.0, 2.0]))
     assert edges.shape == (12, 2, 3)
@@ -88,5 +99,45 @@ def test_scene_applies_a_state(urdf, params: Params) -> None:
             atol=1e-6,
         )
         assert scene.field_lines.points.shape[0] == scene.field_lines_settings.n_segments
+    finally:
+        server.stop()
+
+
+def test_a_stomach_state_shows_the_stomach_and_its_body_and_hides_the_tank(
+    urdf, params: Params
+) -> None:
+    import msgspec
+
+    from sim.anatomy import LANDMARKS, default_stomach
+    from sim.scene import Scene
+
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        scene = ConsoleScene(server, params, urdf)
+        tank_state = example_state()
+        scene.update(tank_state)
+        assert scene.shown_scene is Scene.TANK and all(n.visible for n in scene._tank_nodes)
+        scene.update(msgspec.structs.replace(tank_state, scene=Scene.STOMACH))
+        assert scene.shown_scene is Scene.STOMACH
+        assert not any(n.visible for n in scene._tank_nodes)
+        nodes = scene._stomach_nodes
+        assert len(nodes) == len(LANDMARKS) + 1 and all(n.visible for n in nodes)
+        # One translucent shell per landmark, together the phantom's extent; the envelope last.
+        shells = nodes[: len(LANDMARKS)]
+        assert all(0.0 < n.opacity < 0.5 for n in shells)
+        drawn = np.vstack([n.vertices for n in shells])
+        np.testing.assert_allclose(
+            drawn.min(axis=0), default_stomach().vertices_m.min(axis=0), atol=2e-3
+        )
+        np.testing.assert_allclose(
+            drawn.max(axis=0), default_stomach().vertices_m.max(axis=0), atol=2e-3
+        )
+        assert sum(len(n.faces) for n in shells) <= 9000
+        skin = nodes[-1].points.reshape(-1, 3)  # the envelope's contour lines enclose it
+        assert (skin.max(axis=0) > drawn.max(axis=0)).all()
+        assert (skin.min(axis=0)[[0, 2]] < drawn.min(axis=0)[[0, 2]]).all()
+        # And back.
+        scene.update(tank_state)
+        assert all(n.visible for n in scene._tank_nodes) and not any(n.visible for n in nodes)
     finally:
         server.stop()
