@@ -50,7 +50,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     run.add_argument("--free-run", action="store_true", help="as fast as possible (for tests)")
     run.add_argument(
-        "--min-state-hz", type=float, default=60.0, help="publish state at least this often (60)"
+        "--state-hz",
+        type=float,
+        default=Pacing.state_hz,
+        help=f"state samples per wall-clock second ({Pacing.state_hz:g})",
     )
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream (0)")
@@ -86,6 +89,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--record and --replay exclude each other")
     if not args.speed > 0:
         parser.error("--speed must be > 0")
+    if not 0 < args.state_hz < float("inf"):
+        parser.error("--state-hz must be > 0")
     return args
 
 
@@ -103,7 +108,10 @@ def _simulation(args: argparse.Namespace):
     from sim.simulation import Simulation, SimulationConfig
     from sim.warmup import warm_up
 
-    config = SimulationConfig(seed=args.seed)
+    # The plant sees the moving magnet at least as often as state samples it (at speed 1 the
+    # two coincide), so that each sample's magnet pose is the one the plant feels then.
+    magnet_hz = max(SimulationConfig.magnet_update_hz, args.state_hz / args.speed)
+    config = SimulationConfig(seed=args.seed, magnet_update_hz=magnet_hz)
     if args.field:
         config = replace(config, field_model=FieldModel(args.field))
     sensor = {}
@@ -148,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.replay, config, args.speed, stop, wait_for_subscriber=not args.replay_now
             )
             return 0
-        pacing = Pacing(speed=args.speed, free_run=args.free_run, min_state_hz=args.min_state_hz)
+        pacing = Pacing(speed=args.speed, free_run=args.free_run, state_hz=args.state_hz)
         limits = RateLimits(rate_hz=args.rate_limit, burst=args.burst)
         sim = _simulation(args)
     except MagcapError as error:

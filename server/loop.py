@@ -1,20 +1,23 @@
-"""The real-time loop: steps the simulation paced to wall-clock time and publishes its state.
+"""The real-time loop: steps the simulation paced to wall-clock time and publishes its samples.
 
-Pacing. The simulated clock is anchored to the wall clock: control tick k (advancing the plant at
-1 kHz, the sensor, the EKF and the controller by one control period P = 40 ms) runs as soon as the
-wall clock, scaled by ``speed``, reaches k·P. Ticks are scheduled from the anchor, not from the
-previous tick, so sleep overshoot never accumulates: between ticks the simulation lags the wall
-clock by less than one period. After a hiccup (a busy machine) ticks run back to back until the
+Sampling. A control period (40 ms at 25 Hz: the plant at 1 kHz, the servo, the sensor, the
+EKF; the controller at its end) is advanced in parts of :attr:`Pacing.state_hz`'s period of
+wall-clock time (5 ms at the defaults, rounded to whole plant steps: 5 steps at speed 1), with
+:meth:`sim.simulation.Simulation.advance`. After each part the true capsule pose, the joints
+(the servo moves them between commands), the magnet pose the plant feels, the forces, and the
+latest estimate and controller outputs are one sample, published at once with ``t`` = its
+simulation time. Nothing is published twice: every message is new content, dated by the time
+it was sampled. The control rate is unchanged; held jogs and finished presets are handled at
+each period's start (``before_tick``), commands between any two parts (the lock is free there).
+
+Pacing. The simulated clock is anchored to the wall clock: the part ending at simulated time t
+runs as soon as the wall clock, scaled by ``speed``, reaches t, so a sample goes out as its
+time is reached. Parts are scheduled from the anchor, not from the previous part, so sleep
+overshoot never accumulates. After a hiccup (a busy machine) parts run back to back until the
 clock has caught up; a loop more than :attr:`Pacing.catch_up_s` behind (it cannot keep up with
-``speed``) re-anchors its clock, logs it and counts an overrun, rather than run ticks back to
-back forever. ``free_run`` runs ticks back to back (for tests), with publication throttled to
-:attr:`Pacing.free_run_publish_hz`.
-
-Publication. After each tick the fresh snapshot is published (``t`` = the snapshot's time); in
-between ticks the same sample is republished with a fresh ``seq`` and ``t`` (the paced simulated
-clock at publication, at most one period ahead of the sample), evenly spaced so that state goes
-out at least :attr:`Pacing.min_state_hz` times per wall-clock second: with the defaults (25 Hz
-control, 60 Hz minimum) three samples per tick, 75 Hz.
+``speed``) re-anchors its clock, logs it and counts an overrun, rather than run back to back
+forever. ``free_run`` runs whole periods back to back (for tests), with publication throttled
+to :attr:`Pacing.free_run_publish_hz`.
 
 Drift is measured on what subscribers see: ``t`` published versus the paced clock at the moment
 of publication (:attr:`LoopStats.max_drift_s`).
@@ -33,7 +36,7 @@ from dataclasses import dataclass, field
 
 from server import protocol as proto
 from server.simlock import SimLock
-from server.state import build_state, restamp
+from server.state import build_state
 from sim.errors import OutOfRangeError
 from sim.simulation import Simulation
 
@@ -47,7 +50,9 @@ class Pacing:
     Attributes:
         speed: Simulated seconds per wall-clock second (> 0); ignored when ``free_run``.
         free_run: Run control ticks back to back, as fast as the machine allows.
-        min_state_hz: State samples published per wall-clock second, at least [Hz].
+        state_hz: Samples taken and published per wall-clock second [Hz]: the sampling period
+            in simulated time is ``speed / state_hz``, rounded to whole plant steps (at least
+            one, at most a control period).
         free_run_publish_hz: At most this many samples per wall-clock second in free run [Hz].
         catch_up_s: After a hiccup (a slow tick, a busy machine) ticks run back to back to catch
             up with the wall clock when it is at most this far ahead [s, wall]; further behind,
@@ -57,13 +62,13 @@ class Pacing:
 
     speed: float = 1.0
     free_run: bool = False
-    min_state_hz: float = 60.0
+    state_hz: float = 200.0
     free_run_publish_hz: float = 100.0
     catch_up_s: float = 0.5
     stats_every_s: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("speed", "min_state_hz", "free_run_publish_hz"):
+        for name in ("speed", "state_hz", "free_run_publish_hz"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0.0 < value < math.inf):
                 raise OutOfRangeError(name, value, "a positive finite number")
@@ -76,13 +81,15 @@ class LoopStats:
     """What the loop measured (wall-clock rates, tick cost, drift).
 
     Attributes:
-        ticks: Control ticks run.
-        published: State samples published.
+        ticks: Control periods completed.
+        published: State samples published (each a new sample).
         overruns: Times the loop fell more than one period behind and re-anchored.
-        errors: Ticks that raised (the arm was then e-stopped).
+        errors: Steps that raised (the arm was then e-stopped), samples that could not be built
+            or published.
         max_drift_s: Largest |published t − paced clock| [s].
-        max_lag_s: Largest lag of the simulation behind the paced clock after a tick [s].
-        tick_ms: Durations of recent ticks [ms].
+        max_lag_s: Largest lag of the simulation behind the paced clock after a sample [s].
+        tick_ms: Durations of recent steps (a part of a period, or a whole one in free run,
+            with its sample) [ms].
         started_s: Monotonic wall time the loop started [s].
     """
 
@@ -102,7 +109,7 @@ class LoopStats:
         p99 = ticks[min(len(ticks) - 1, int(0.99 * len(ticks)))] if ticks else math.nan
         return (
             f"{self.ticks / wall:.1f} ticks/s, {self.published / wall:.1f} states/s, "
-            f"tick {p50:.2f} ms p50 / {p99:.2f} ms p99, max drift {self.max_drift_s * 1e3:.1f} ms, "
+            f"step {p50:.2f} ms p50 / {p99:.2f} ms p99, max drift {self.max_drift_s * 1e3:.1f} ms, "
             f"{self.overruns} overruns, {self.errors} errors"
         )
 
@@ -151,13 +158,13 @@ class ControlLoop:
     # -- the loop -------------------------------------------------------------------------------
 
     def run(self, stop: threading.Event) -> None:
-        """Tick and publish until ``stop`` is set."""
+        """Step and publish until ``stop`` is set."""
         now = self._clock()
         self.stats.started_s = self._last_stats_s = now
         self._last_pub_s = -math.inf
         self._anchor(now)
-        self._measure_drift = False  # the first tick pays one-off costs (caches, imports)
-        self._tick(now)
+        self._measure_drift = False  # the first period pays one-off costs (caches, imports)
+        self._step(now, self.sim.steps_left)
         self._anchor(self._clock())  # the first sample is "now"; pace from there
         self._measure_drift = True
         if self.pacing.free_run:
@@ -165,29 +172,24 @@ class ControlLoop:
         else:
             self._run_paced(stop)
 
+    def steps_per_sample(self) -> int:
+        """Plant steps between two samples at the current speed (see :class:`Pacing`)."""
+        dt = self.sim.plant.dt_s
+        wanted = round(self.pacing.speed / (self.pacing.state_hz * dt))
+        return min(max(1, wanted), self.sim.steps_per_period)
+
     def _run_paced(self, stop: threading.Event) -> None:
         speed = self.pacing.speed
         while not stop.is_set():
-            period = self.sim.config.controller.period_s
-            per_tick = max(1, math.ceil(self.pacing.min_state_hz * period / speed - 1e-9))
-            tick_t = self.sim.t_s
-            tick_wall = self._wall0 + (tick_t - self._sim0) / speed
-            next_tick_wall = tick_wall + period / speed
-            # Republish the tick's sample (fresh seq and t) evenly between this tick and the next.
-            for j in range(1, per_tick):
-                at = tick_wall + j * period / speed / per_tick
-                if not self._sleep_until(at, stop):
-                    return
-                now = self._clock()
-                if now >= next_tick_wall:
-                    break  # late: the next tick's sample is due instead
-                self._republish(now, min(self._paced_t(now), tick_t + period))
-            if not self._sleep_until(next_tick_wall, stop):
+            steps = min(self.steps_per_sample(), self.sim.steps_left)
+            t_next = self.sim.t_s + steps * self.sim.plant.dt_s
+            if not self._sleep_until(self._wall0 + (t_next - self._sim0) / speed, stop):
                 return
             now = self._clock()
-            self._tick(now)
+            self._step(now, steps)
             behind = self._paced_t(self._clock()) - self.sim.t_s
             self.stats.max_lag_s = max(self.stats.max_lag_s, behind)
+            period = self.sim.config.controller.period_s
             if behind > max(period, self.pacing.catch_up_s * speed):
                 self.stats.overruns += 1
                 if self.stats.overruns <= 10 or self.stats.overruns % 100 == 0:
@@ -204,7 +206,7 @@ class ControlLoop:
         last_wall, last_t = self._clock(), self.sim.t_s
         while not stop.is_set():
             now = self._clock()
-            self._tick(now, publish=now - self._last_pub_s >= min_gap)
+            self._step(now, self.sim.steps_left, publish=now - self._last_pub_s >= min_gap)
             if now - last_wall >= 0.5:  # the speed actually reached, reported in state
                 self._measured_speed = (self.sim.t_s - last_t) / (now - last_wall)
                 last_wall, last_t = now, self.sim.t_s
@@ -221,16 +223,19 @@ class ControlLoop:
                 return True
             self._sleep(min(left, 0.05))
 
-    # -- one tick -------------------------------------------------------------------------------
+    # -- one step -------------------------------------------------------------------------------
 
-    def _tick(self, now: float, *, publish: bool = True) -> None:
+    def _step(self, now: float, steps: int, *, publish: bool = True) -> None:
+        """Advance ``steps`` plant steps (within the period), then build and publish the sample."""
         events: list[proto.Event] = []
         state = None
         start = self._clock()
         with self.lock.loop():
             try:
-                events = self._before_tick()
-                self.sim.step_control()
+                if not self.sim.in_period:
+                    events = self._before_tick()
+                if self.sim.advance(steps):
+                    self.stats.ticks += 1
             except Exception:
                 events += self._tick_failed()
             try:
@@ -244,17 +249,15 @@ class ControlLoop:
                     lease=self._lease_holder(),
                 )
             except Exception:
+                self._seq -= 1  # nothing published under this number
                 self.stats.errors += 1
                 if self.stats.errors <= 10 or self.stats.errors % 100 == 0:
-                    log.exception("could not build the state sample; republishing the last one")
-        self.stats.ticks += 1
+                    log.exception("could not build the state sample; skipping it")
         self.stats.tick_ms.append((self._clock() - start) * 1e3)
         if state is not None:
             self.latest = state
             if publish:
-                self._emit(state, state.t, now)
-        elif self.latest is not None and publish:
-            self._republish(now, self.latest.t)
+                self._emit(state, now)
         if events:
             self._publish_events(events)
 
@@ -272,15 +275,9 @@ class ControlLoop:
         )
         return [proto.Event.of(self.sim.t_s, proto.CommandName.ESTOP, None, reply)]
 
-    def _republish(self, now: float, t: float) -> None:
-        if self.latest is None:
-            return
-        self._seq += 1
-        self._emit(restamp(self.latest, seq=self._seq, t=t, lease=self._lease_holder()), t, now)
-
-    def _emit(self, state: proto.State, t: float, now: float) -> None:
+    def _emit(self, state: proto.State, now: float) -> None:
         if self._measure_drift and not self.pacing.free_run:
-            drift = abs(t - self._paced_t(self._clock()))
+            drift = abs(state.t - self._paced_t(self._clock()))
             self.stats.max_drift_s = max(self.stats.max_drift_s, drift)
         try:
             self._publish_state(state)

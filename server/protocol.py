@@ -5,7 +5,7 @@ nothing else to talk to each other; outside programs may rely on the names and m
 DESIGN.md ("Messages that outside programs rely on"). Payloads are JSON objects, SI units
 (m, s, rad, N); vectors are JSON arrays; enums travel as their string values.
 
-- ``magcap/state`` (published at >= 50 Hz): :class:`State`.
+- ``magcap/state`` (published, several samples per control period): :class:`State`.
 - ``magcap/events`` (published): one :class:`Event` per command decision.
 - ``magcap/cmd/<name>`` (queryables; a command is a ``get`` whose reply is its acknowledgement),
   ``name`` one of :class:`CommandName`; the query payload is the command, the reply a
@@ -502,12 +502,18 @@ class Localization(msgspec.Struct, frozen=True, kw_only=True):
 
 
 class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
-    """One snapshot of the simulation, published on ``magcap/state``. World frame, SI units."""
+    """One sample of the simulation, published on ``magcap/state``. World frame, SI units.
+
+    Every message is a new sample: the true capsule pose, joints, magnet pose and forces are
+    those at ``t``, taken several times per control period (see ``server.loop``); the estimate
+    is the filter's latest (as of ``estimate_t``), ``w`` and ``heading_sacrificed`` the latest
+    control step's. No sample is published twice.
+    """
 
     seq: int
     """Sample number, increasing by one per published sample."""
     t: float
-    """Simulation time [s]."""
+    """Simulation time of the sample [s]."""
     sim_speed: float
     """Simulated seconds per wall-clock second (1 = real time, 0 = paused)."""
     q: Vec6
@@ -568,6 +574,19 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Current bound r of eq. (22) as a rate [rad/s], null when not sent."""
     heading_damping: float | None = None
     """Current λ of the damped heading cost, null when not sent."""
+    estimate_t: float | None = None
+    """Simulation time [s] of the estimate's latest update (≤ ``t``), null when not sent."""
+
+
+def is_new_content(previous: State | None, state: State) -> bool:
+    """Whether ``state`` carries new content: its capsule position or joints differ from
+    ``previous``'s (always, for the first). The one definition of a state rate: the bench,
+    the tests and the console count samples for which this holds, not messages."""
+    return (
+        previous is None
+        or state.capsule_position != previous.capsule_position
+        or state.q != previous.q
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -815,6 +834,7 @@ __all__ = [
     "decode_reply",
     "decode_state",
     "encode",
+    "is_new_content",
     "vec3",
     "vec6",
 ]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import msgspec
 import numpy as np
 
 from server import protocol as proto
@@ -31,6 +30,7 @@ def build_state(
     tracking = float(np.linalg.norm(snap.capsule_position_m - snap.target_position_m))
     scalars = {
         "t": snap.t_s,
+        "estimate_t": snap.estimate_t_s,
         "w": snap.w,
         "w_threshold": snap.w_threshold,
         "tracking_error_m": tracking,
@@ -83,9 +83,5 @@ def build_state(
         weights=v6(sim.controller.config.weights),
         r=float(cfg.controller.r_rad_s),
         heading_damping=float(cfg.controller.heading_damping),
+        estimate_t=float(snap.estimate_t_s),
     )
-
-
-def restamp(state: proto.State, *, seq: int, t: float, lease: str | None) -> proto.State:
-    """The same sample republished between control ticks: new ``seq``, fresh ``t`` [s]."""
-    return msgspec.structs.replace(state, seq=seq, t=t, lease=lease)

@@ -1,6 +1,7 @@
 """The closed loop of Fig. 9 in simulation: plant, arm servo, localization, EKF, controller.
 
-One :meth:`Simulation.step_control` advances one control period (40 ms at 25 Hz): the plant
+One :meth:`Simulation.step_control` advances one control period (40 ms at 25 Hz), or
+:meth:`Simulation.advance` part of one (to observe the plant within it): the plant
 integrates at its rate (1 kHz) while the servo moves the arm toward the last joint command and
 the sensor samples the capsule; measurements are fused by the EKF as they are delivered; then
 the controller computes the next joint command from the estimate. The controller sees only
@@ -21,6 +22,7 @@ import numpy as np
 from sim.arm.model import ArmMagnet
 from sim.arm.servo import JointServo
 from sim.controller.capsule_controller import CapsuleController, ControllerConfig, ControlStep
+from sim.errors import OutOfRangeError
 from sim.estimation.ekf import CapsuleEKF, EKFConfig
 from sim.estimation.estimator_model import ModelAcceleration
 from sim.estimation.localization import LocalizationStatus, PositionSensor, SensorConfig
@@ -62,7 +64,13 @@ class SimulationConfig:
 
 @dataclass(frozen=True)
 class Snapshot:
-    """Everything an observer needs after a control tick (SI units, world frame)."""
+    """Everything an observer needs at ``t_s`` (SI units, world frame).
+
+    Taken at the end of a control period or within one (:meth:`Simulation.advance`): the true
+    capsule pose, joints, magnet pose and forces are those at ``t_s``; the estimate is the
+    filter's latest (``estimate_t_s`` ≤ ``t_s``: it moves on as measurements are fused); ``w``
+    and ``heading_sacrificed`` are the latest period end's (the controller runs there).
+    """
 
     t_s: float
     q_rad: np.ndarray
@@ -74,6 +82,7 @@ class Snapshot:
     capsule_position_estimate_m: np.ndarray
     capsule_velocity_estimate_m_s: np.ndarray
     capsule_heading_estimate: np.ndarray
+    estimate_t_s: float
     target_position_m: np.ndarray
     target_heading: np.ndarray
     w: float
@@ -90,8 +99,26 @@ class Snapshot:
     preset_progress: float
 
 
+@dataclass(eq=False)
+class _Tick:
+    """The control period in progress: ``k`` of its ``n`` plant steps done since ``t0_s``.
+
+    The magnet moves from ``start`` (its pose at step ``k_plan``) to ``end`` (its pose at the
+    period's end), updated every ``every`` plant steps.
+    """
+
+    t0_s: float
+    n: int
+    every: int
+    k: int = 0
+    k_plan: int = 0
+    start: MagnetState | None = None
+    end: MagnetState | None = None
+    moving: bool = False
+
+
 class Simulation:
-    """The whole system, stepped one control period at a time."""
+    """The whole system, stepped one control period at a time (or in parts of one)."""
 
     def __init__(
         self,
@@ -122,6 +149,7 @@ class Simulation:
         h0 = aligned_heading(np.asarray(self.params.scene.tank_center_m) - p, self._magnet.dipole)
         self.plant.reset(heading=h0)
         self.sensor.reset()
+        self._tick: _Tick | None = None
         start = self.plant.state.position_m
         # Sub-steps of up to 25 ms: the capsule's dynamics are slow (magnetic stiffness and
         # drag give rates of a few rad/s), and one sub-step per measurement halves the cost.
@@ -208,6 +236,8 @@ class Simulation:
         """Freeze the arm until :meth:`reset`."""
         self.estop = True
         self.servo.hold()
+        if self._tick is not None:  # mid-period: the magnet stops where it is now
+            self._plan_magnet()
         if self.preset is not None:
             self.preset.pause(self._t)
 
@@ -240,26 +270,88 @@ class Simulation:
     # -- the loop -------------------------------------------------------------------------------
 
     def step_control(self) -> ControlStep | None:
-        """Advance one control period; return the controller's decision (None when holding)."""
-        cfg = self.config
+        """Advance to the end of the control period in progress (a whole one when none is) and
+        return the controller's decision there (None when holding)."""
+        if self._tick is None:
+            self._begin_tick()
+        self._integrate(self._tick.n)
+        return self._end_tick()
+
+    def advance(self, n_steps: int) -> bool:
+        """Advance at most ``n_steps`` plant steps, never past the end of the control period.
+
+        The loop that publishes state calls this to sample the plant within a period: after it
+        returns, :meth:`snapshot` is the true state at :attr:`t_s`. A period begins with the
+        first call after the previous one ended and ends (the EKF catches up, the controller
+        commands the servo) on the call that reaches its last plant step; commands may arrive
+        between calls (an e-stop re-plans the magnet's motion over the rest of the period).
+        Stepping with :meth:`advance` and :meth:`step_control` gives the same trajectory.
+
+        Returns:
+            True when this call ended the control period.
+
+        Raises:
+            OutOfRangeError: ``n_steps`` is not a positive integer.
+        """
+        if not (isinstance(n_steps, int | np.integer) and n_steps >= 1):
+            raise OutOfRangeError("n_steps", n_steps, "a positive integer")
+        if self._tick is None:
+            self._begin_tick()
+        tick = self._tick
+        self._integrate(min(tick.k + int(n_steps), tick.n))
+        if tick.k < tick.n:
+            return False
+        self._end_tick()
+        return True
+
+    @property
+    def steps_per_period(self) -> int:
+        """Plant steps in one control period."""
+        return max(1, round(self.config.controller.period_s / self.plant.dt_s))
+
+    @property
+    def in_period(self) -> bool:
+        """Whether a control period has begun and not ended (see :meth:`advance`)."""
+        return self._tick is not None
+
+    @property
+    def steps_left(self) -> int:
+        """Plant steps to the end of the control period in progress (a whole one if none is)."""
+        tick = self._tick
+        return self.steps_per_period if tick is None else tick.n - tick.k
+
+    def _begin_tick(self) -> None:
         dt = self.plant.dt_s
-        n = max(1, round(cfg.controller.period_s / dt))
-        every = max(1, round(1.0 / (cfg.magnet_update_hz * dt)))
-        start = self._magnet
-        moving = self.servo.moving
-        end = (
-            magnet_state(self.arm, self.servo.q_after(n * dt), self.params.distortion)
-            if moving
-            else start
+        n = self.steps_per_period
+        every = max(1, round(1.0 / (self.config.magnet_update_hz * dt)))
+        self._tick = _Tick(t0_s=self._t, n=n, every=every)
+        self._plan_magnet()
+
+    def _plan_magnet(self) -> None:
+        """The magnet's motion over the rest of the period: from where it is now to the pose
+        the servo reaches at the period's end (one forward kinematics per plan)."""
+        tick = self._tick
+        tick.k_plan, tick.start = tick.k, self._magnet
+        tick.moving = self.servo.moving
+        remaining = (tick.n - tick.k) * self.plant.dt_s
+        tick.end = (
+            magnet_state(self.arm, self.servo.q_after(remaining), self.params.distortion)
+            if tick.moving
+            else self._magnet
         )
-        # Integrate in batches between events (a magnet pose update, a sensor sample or a
-        # delivery): the plant's per-call overhead then counts ~9 times a tick, not 40.
-        t0 = self._t
+
+    def _integrate(self, k_stop: int) -> None:
+        """Integrate the plant from the period's step ``tick.k`` to ``k_stop`` (≤ ``tick.n``)."""
+        tick = self._tick
+        dt = self.plant.dt_s
+        n, every = tick.n, tick.every
         sensor = self.sensor
-        k = 0
-        while k < n:
-            steps = n - k
-            if moving:
+        k = tick.k
+        # Integrate in batches between events (a magnet pose update, a sensor sample or a
+        # delivery): the plant's per-call overhead then counts a few times a tick, not 40.
+        while k < k_stop:
+            steps = k_stop - k
+            if tick.moving:
                 steps = min(steps, every - k % every)
             gap = min(sensor.next_sample_s, sensor.next_delivery_s) - self._t
             if gap < math.inf:  # a sample or a delivery falls due: stop on its step
@@ -267,14 +359,21 @@ class Simulation:
             self.plant.step(self._magnet, n_steps=steps)
             self.servo.advance(steps * dt)
             k += steps
-            self._t = t0 + k * dt
-            if moving and k % every == 0:
-                self._magnet = MagnetState.between(start, end, k / n)
+            tick.k = k
+            self._t = tick.t0_s + k * dt
+            if tick.moving and k % every == 0:
+                s = (k - tick.k_plan) / (n - tick.k_plan)
+                self._magnet = MagnetState.between(tick.start, tick.end, s)
             if self._t + 1e-9 >= sensor.next_sample_s:
                 sensor.sample(self._t, self.plant.position_m)
             for meas in sensor.deliver(self._t):
                 self._fuse(meas)
-        self._magnet = end
+
+    def _end_tick(self) -> ControlStep | None:
+        cfg = self.config
+        dt = self.plant.dt_s
+        tick, self._tick = self._tick, None
+        self._magnet = tick.end
         self._model.set_magnet(self._magnet.position_m, self._magnet.dipole)
         self.ekf.predict_to(self._t, self._model)
         lost = self.ekf.time_since_update_s > cfg.localization_timeout_s
@@ -337,6 +436,7 @@ class Simulation:
             capsule_heading_estimate=aligned_heading(
                 est - self._magnet.position_m, self._magnet.dipole
             ),
+            estimate_t_s=self.ekf.t_s,
             target_position_m=self.target_position_m.copy(),
             target_heading=self.target_heading.copy(),
             w=self._w,

@@ -34,11 +34,13 @@ def port(tmp_path_factory: pytest.TempPathFactory):
 
 
 def state_rate_hz(client: Client, seconds: float) -> tuple[float, list[proto.State]]:
-    """Samples received per wall-clock second over ``seconds``, and the samples."""
+    """Samples of new content received per wall-clock second over ``seconds``, and the
+    messages."""
     n0 = len(client.states)
     time.sleep(seconds)
-    got = [s for _, s in list(client.states)[n0:]]
-    return len(got) / seconds, got
+    got = [s for _, s in list(client.states)[max(n0 - 1, 0) :]]
+    new = sum(proto.is_new_content(a, b) for a, b in zip(got, got[1:], strict=False))
+    return new / seconds, got[1:]
 
 
 def test_state_rate_and_content(port: int) -> None:
@@ -48,7 +50,15 @@ def test_state_rate_and_content(port: int) -> None:
             proto.KEY_ALIVE_SIM, timeout=2.0) if r.ok]  # fmt: skip
         assert tokens == [proto.KEY_ALIVE_SIM]
         hz, states = state_rate_hz(c, 3.0)
-        assert hz >= 50.0, hz
+        print(f"state: {hz:.1f} Hz of new content, {len(states) / 3.0:.1f} messages/s")
+        assert hz >= 100.0, hz
+        # Each message is a sample at its t: 5 ms of simulated time after the one before,
+        # never the previous content again with a later t (a republished sample).
+        for a, b in zip(states, states[1:], strict=False):
+            assert b.seq == a.seq + 1, (a.seq, b.seq)
+            assert b.t - a.t == pytest.approx(0.005, abs=1e-9), (a.t, b.t)
+            assert proto.is_new_content(a, b), (a.t, b.t)
+            assert b.estimate_t is not None and b.estimate_t <= b.t
         raw = msgspec.json.decode(proto.encode(states[-1]))
         assert set(REQUIRED) <= set(raw)
         for s in states:
@@ -199,7 +209,8 @@ def test_flood_of_bad_commands_keeps_state_at_rate(port: int) -> None:
         hz, states = state_rate_hz(c, 2.0)
         t.join()
         assert counts["sent_hz"] >= 1000, counts
-        assert hz >= 45.0, (hz, counts)
+        print(f"state under a flood of {counts['sent_hz']}/s: {hz:.1f} Hz of new content")
+        assert hz >= 95.0, (hz, counts)
         replied = sum(v for k, v in counts.items() if k not in ("sent", "sent_hz"))
         assert counts.get("accepted", 0) == 0, counts
         assert counts.get("rate_limited", 0) > 0 and counts.get("malformed", 0) > 0, counts

@@ -49,11 +49,20 @@ def test_paced_at_speed_one_the_clock_follows_the_wall(sim: Simulation) -> None:
     assert loop.stats.ticks == pytest.approx(50, abs=3)
     assert loop.stats.max_drift_s < sim.config.controller.period_s
     assert loop.stats.overruns == 0
-    walls = [w for w, _ in states]
-    assert len(states) / (walls[-1] - walls[0]) >= 60.0
+    # Every message is a new sample, 5 ms of simulated time after the one before (200 Hz at
+    # speed 1): never a copy with a later t.
+    dt = loop.steps_per_sample() * sim.plant.dt_s
+    assert dt == pytest.approx(0.005)
+    gaps = [b.t - a.t for (_, a), (_, b) in zip(states, states[1:], strict=False)]
+    assert len(gaps) > 300 and gaps == pytest.approx([dt] * len(gaps), abs=1e-9)
+    assert all(
+        a.capsule_position != b.capsule_position or a.q != b.q
+        for (_, a), (_, b) in zip(states, states[1:], strict=False)
+    )
     # Published t advances with the wall clock; seq by one per sample.
     (w0, s0), (w1, s1) = states[0], states[-1]
     assert s1.t - s0.t == pytest.approx(w1 - w0, abs=0.05)
+    assert len(states) / (w1 - w0) >= 150.0
     assert [s.seq for _, s in states] == list(range(s0.seq, s0.seq + len(states)))
     assert all(s.lease == "someone" for _, s in states)
     assert "ticks/s" in loop.stats.summary(time.monotonic())
@@ -65,6 +74,8 @@ def test_speed_factor_and_free_run(sim: Simulation) -> None:
     run_for(make_loop(sim, Pacing(speed=4.0, stats_every_s=0), states, []), 1.0)
     assert sim.t_s - t0 == pytest.approx(4.0, abs=0.3)
     assert states[-1][1].sim_speed == 4.0
+    # The same 200 samples per wall-clock second: 20 ms of simulated time apart.
+    assert states[-1][1].t - states[-2][1].t == pytest.approx(0.02, abs=1e-9)
     t1 = sim.t_s
     free = make_loop(sim, Pacing(free_run=True, stats_every_s=0), states, [])
     run_for(free, 1.0)
@@ -77,29 +88,29 @@ def test_a_failing_tick_engages_the_estop_and_state_keeps_coming(sim: Simulation
     states: list = []
     events: list = []
     loop = make_loop(sim, Pacing(speed=1.0, stats_every_s=0), states, events)
-    real = sim.step_control
+    real = sim.advance
     calls = {"n": 0}
 
-    def flaky():
+    def flaky(n_steps: int) -> bool:
         calls["n"] += 1
-        if calls["n"] == 5:
+        if calls["n"] == 20:
             raise RuntimeError("boom")
-        return real()
+        return real(n_steps)
 
-    sim.step_control = flaky
+    sim.advance = flaky
     try:
         run_for(loop, 0.6)
     finally:
-        del sim.step_control
+        del sim.advance
         sim.reset()
     assert loop.stats.errors == 1
     assert any(e.code == proto.RejectCode.INTERNAL and "e-stop" in e.reason for e in events)
     assert states[-1][1].estop is True
-    assert len(states) > 30
+    assert len(states) > 90
 
 
 def test_bad_pacing_is_a_typed_error() -> None:
     with pytest.raises(OutOfRangeError):
         Pacing(speed=0.0)
     with pytest.raises(OutOfRangeError):
-        Pacing(min_state_hz=float("nan"))
+        Pacing(state_hz=float("nan"))
