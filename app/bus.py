@@ -4,7 +4,8 @@
 
 - the latest :class:`~server.protocol.State` from ``magcap/state`` (decoded in Zenoh's callback
   thread, read by the UI loop without locks: a single reference swap);
-- whether the backend is alive, from its liveliness token ``magcap/alive/sim``;
+- whether the backend is alive, from its liveliness token ``magcap/alive/sim``, or still
+  starting (``magcap/alive/starting``);
 - which consoles are alive (``magcap/alive/client/*``), for the observer count;
 - the console's own liveliness tokens (one for the process, one per browser tab);
 - a command sender: commands are queued and sent as Zenoh queries by one worker thread, so a
@@ -46,8 +47,16 @@ class ConnectionStatus(StrEnum):
     """The backend's liveliness token is present and state is arriving."""
     SILENT = "connected, no state"
     """The token is present but no state arrived for :data:`STALE_STATE_S`."""
+    STARTING = "backend starting: compiling (first run only)"
+    """No backend token yet, but a backend's ``magcap/alive/starting``: it is compiling its
+    kernels (tens of seconds the first time on a machine)."""
     DISCONNECTED = "disconnected"
     """No backend liveliness token."""
+
+    @property
+    def serving(self) -> bool:
+        """Whether a backend is up and answering (connected, with or without state)."""
+        return self is ConnectionStatus.CONNECTED or self is ConnectionStatus.SILENT
 
 
 @dataclass(frozen=True)
@@ -131,6 +140,8 @@ class Bus:
         """How many state samples arrived since start."""
         self.sim_alive: bool = False
         """Whether the backend's liveliness token is present."""
+        self.sim_starting: bool = False
+        """Whether a backend's ``magcap/alive/starting`` token is present."""
         self.alive_clients: set[str] = set()
         """Client ids whose liveliness tokens are present (this console's included)."""
         self.bad_samples: int = 0
@@ -150,6 +161,9 @@ class Bus:
             session.declare_subscriber(proto.KEY_STATE, self._on_state_sample),
             session.declare_subscriber(proto.KEY_EVENTS, self._on_event_sample),
             live.declare_subscriber(proto.KEY_ALIVE_SIM, self._on_sim_token, history=True),
+            live.declare_subscriber(
+                proto.KEY_ALIVE_STARTING, self._on_starting_token, history=True
+            ),
             live.declare_subscriber(proto.KEY_ALIVE_CLIENTS, self._on_client_token, history=True),
         ]
         self.declare_client(self.console_id)
@@ -208,7 +222,7 @@ class Bus:
     def status(self) -> ConnectionStatus:
         """Connection status from the backend's token and the age of the latest state."""
         if not self.sim_alive:
-            return ConnectionStatus.DISCONNECTED
+            return ConnectionStatus.STARTING if self.sim_starting else ConnectionStatus.DISCONNECTED
         if self.state is None or time.monotonic() - self.state_received_at > STALE_STATE_S:
             return ConnectionStatus.SILENT
         return ConnectionStatus.CONNECTED
@@ -264,6 +278,11 @@ class Bus:
         log.info("backend %s", "alive" if alive else "gone")
         for listener in self._alive_listeners:
             listener(alive)
+
+    def _on_starting_token(self, sample: zenoh.Sample) -> None:
+        self.sim_starting = sample.kind == zenoh.SampleKind.PUT
+        if self.sim_starting:
+            log.info("backend starting: compiling its kernels (long on the first run only)")
 
     def _on_client_token(self, sample: zenoh.Sample) -> None:
         client = proto.client_from_alive_key(str(sample.key_expr))

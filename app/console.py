@@ -98,7 +98,7 @@ class Console:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.applied_count = 0
-        """States applied to the scene since start (for the UI bench)."""
+        """States of new content applied to the scene since start (for the UI bench)."""
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         bus.on_event(self._on_event)
@@ -367,7 +367,7 @@ class Console:
         self.jfa_overlay.close()
 
     def _loop(self) -> None:
-        last_seq: int | None = None
+        last_applied: proto.State | None = None
         last_state: proto.State | None = None
         last_tick = last_slow = last_plot = 0.0
         while not self._stop.is_set():
@@ -386,8 +386,9 @@ class Console:
                 self._refresh_holds(now)
                 if state is not None and state is not last_state:
                     last_state = state
-                    if state.seq != last_seq:
-                        last_seq = state.seq
+                    # Only new content moves the scene (and counts as an applied state).
+                    if proto.is_new_content(last_applied, state):
+                        last_applied = state
                         self._apply(state)
                 consoles = len(self.bus.alive_clients - {self.bus.console_id})
                 slow = now - last_slow >= self.slow_period_s
@@ -397,7 +398,9 @@ class Console:
                 refusals = list(self.refusals) if self._refusals_changed.is_set() else None
                 self._refusals_changed.clear()
                 for tab in self.tabs():
-                    self._update_tab(tab, status, state, consoles, slow, plot, refusals)
+                    self._update_tab(
+                        tab, status, state, last_applied, consoles, slow, plot, refusals
+                    )
             except Exception:
                 log.exception("UI update failed")
 
@@ -413,13 +416,16 @@ class Console:
         tab: Tab,
         status: ConnectionStatus,
         state: proto.State | None,
+        applied: proto.State | None,
         consoles: int,
         slow: bool,
         plot: bool,
         refusals: list[Refusal] | None,
     ) -> None:
+        """``state``: the latest received (readouts, lease); ``applied``: the latest applied
+        to the scene (the applied-state line)."""
         try:
-            tab.panel.update_fast(status, state, consoles)
+            tab.panel.update_fast(status, applied, consoles)
             if slow:
                 tab.panel.update_slow(status, state)
                 tab.panel.show_jfa_status(self.jfa_overlay.status.value, self.jfa_overlay.detail)

@@ -508,10 +508,11 @@ class Panel:
         color = {
             ConnectionStatus.CONNECTED: "#2f9e44",
             ConnectionStatus.SILENT: "#f08c00",
+            ConnectionStatus.STARTING: "#1c7ed6",
             ConnectionStatus.DISCONNECTED: "#e03131",
         }[status]
         detail = ""
-        if s is not None and status is not ConnectionStatus.DISCONNECTED:
+        if s is not None and status.serving:
             detail = f" · t = {s.t:.1f} s · speed ×{s.sim_speed:g}"
         applied = (
             "applied state: none"
@@ -531,7 +532,7 @@ class Panel:
 
     def update_slow(self, status: ConnectionStatus, s: proto.State | None) -> None:
         """Lease, enabling, gate, preset and readouts (about 10 Hz)."""
-        connected = status is not ConnectionStatus.DISCONNECTED
+        connected = status.serving
         lease = s.lease if s is not None else None
         self.role = Role.OPERATOR if (connected and lease == self.tab_id) else Role.OBSERVER
         operator = self.role is Role.OPERATOR

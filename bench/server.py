@@ -5,7 +5,9 @@ Starts its own backend subprocess (real time, a free loopback port) and reports:
 - ``cmd_ack_ms_p50`` / ``cmd_ack_ms_p99``: a jog's round trip, from a client's ``get`` to its
   reply [ms] (the holder's small position jogs, at 25 per second, each through the gate);
 - ``cmd_ack_rejected_ms_p50``: the same for a command refused before the gate [ms];
-- ``state_hz``: state samples per second at a subscriber, over 5 s;
+- ``state_hz``: state samples of new content per second at a subscriber, over 5 s (messages
+  whose capsule position or joints differ from the one before:
+  :func:`server.protocol.is_new_content`);
 - ``state_hz_under_flood``: the same while another process floods bad commands (``flood_hz``
   of them per second, sent without waiting for replies).
 
@@ -101,9 +103,12 @@ def run() -> dict[str, float]:
     )  # fmt: skip
     session = zenoh.open(client_config(port))
     counter = [0]
+    last: list[proto.State | None] = [None]
 
-    def on_state(_sample: zenoh.Sample) -> None:
-        counter[0] += 1
+    def on_state(sample: zenoh.Sample) -> None:
+        state = proto.decode_state(sample.payload)
+        counter[0] += proto.is_new_content(last[0], state)
+        last[0] = state
 
     try:
         token = session.liveliness().declare_token(proto.alive_client_key(CLIENT))

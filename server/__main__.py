@@ -21,7 +21,7 @@ import sys
 import threading
 from dataclasses import replace
 
-from server.backend import Backend, run_replay
+from server.backend import Backend, open_announcing, run_replay
 from server.loop import Pacing
 from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
@@ -158,18 +158,27 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         pacing = Pacing(speed=args.speed, free_run=args.free_run, state_hz=args.state_hz)
         limits = RateLimits(rate_hz=args.rate_limit, burst=args.burst)
-        sim = _simulation(args)
     except MagcapError as error:
         log.error("%s", error)
         return 2
     try:
-        backend = Backend(sim, config, pacing, limits=limits, record=args.record)
-    except MagcapError as error:
-        log.error("%s", error)
-        return 2
+        # Consoles see "starting" during the slow part (the kernels' first compilation).
+        session, starting = open_announcing(config)
     except Exception as error:  # zenoh.ZError: the port is taken, a TLS file is missing...
         log.error("cannot start Zenoh: %s", error)
         return 1
+    try:
+        sim = _simulation(args)
+        backend = Backend(
+            sim, session, pacing, limits=limits, record=args.record, starting=starting
+        )
+    except MagcapError as error:
+        log.error("%s", error)
+        session.close()
+        return 2
+    except BaseException:
+        session.close()
+        raise
     try:
         if not stop.is_set():
             backend.run()

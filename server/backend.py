@@ -2,7 +2,8 @@
 
 :class:`Backend` owns one Zenoh session and declares:
 
-- ``magcap/alive/sim``: the backend's liveliness token;
+- ``magcap/alive/starting`` while it starts (:func:`open_announcing`), then
+  ``magcap/alive/sim``: the backend's liveliness token;
 - publishers on ``magcap/state`` (the loop's samples) and ``magcap/events`` (every decision);
 - one queryable on ``magcap/cmd/**``: each query is judged by :class:`CommandHandler` in the
   Zenoh callback thread and answered before the callback returns (``with query``), the event
@@ -39,18 +40,45 @@ _FALLBACK_REPLY_KEY = proto.KEY_CMD_PREFIX + "/invalid"
 """Reply key for a query whose own key cannot carry a reply (a wildcard)."""
 
 
+STARTING_MESSAGE = (
+    "backend starting: building the simulation and compiling its numba kernels "
+    "(tens of seconds on the first run only; later runs load them from the cache)"
+)
+"""What the backend logs while ``magcap/alive/starting`` is declared."""
+
+
+def open_announcing(config: zenoh.Config) -> tuple[zenoh.Session, Any]:
+    """Open the backend's session and declare ``magcap/alive/starting`` at once, before the
+    slow part of the start (the kernels' first compilation), and say so in the log.
+
+    Returns:
+        The session and the token (hand both to :class:`Backend`).
+    """
+    session = zenoh.open(config)
+    try:
+        token = session.liveliness().declare_token(proto.KEY_ALIVE_STARTING)
+    except Exception:
+        session.close()
+        raise
+    log.info("%s", STARTING_MESSAGE)
+    return session, token
+
+
 class Backend:
     """The simulation served over Zenoh; :meth:`run` blocks until :meth:`stop`."""
 
     def __init__(
         self,
         sim: Simulation,
-        config: zenoh.Config,
+        session: zenoh.Session,
         pacing: Pacing,
         *,
         limits: RateLimits | None = None,
         record: str | Path | None = None,
+        starting: Any = None,
     ) -> None:
+        """``session``: opened by the caller (see :func:`open_announcing`); ``starting``: the
+        ``magcap/alive/starting`` token it declared, undeclared here once the backend serves."""
         self.sim = sim
         self.lock = SimLock()
         self.lease = LeaseManager()
@@ -76,7 +104,8 @@ class Backend:
             lease_holder=lambda: self.lease.holder,
         )
         self._stop = threading.Event()
-        self.session = zenoh.open(config)
+        self.session = session
+        self._starting = starting
         self._state_pub = self.session.declare_publisher(proto.KEY_STATE)
         self._event_pub = self.session.declare_publisher(proto.KEY_EVENTS)
         self._declared: list[Any] = []
@@ -95,6 +124,9 @@ class Backend:
             self.session.declare_queryable(proto.KEY_CMD_ALL, self._on_query),
             liveliness.declare_token(proto.KEY_ALIVE_SIM),
         ]
+        if self._starting is not None:
+            self._starting.undeclare()
+            self._starting = None
         log.info("backend ready: serving %s", proto.KEY_CMD_ALL)
         try:
             self.loop.run(self._stop)

@@ -10,8 +10,9 @@ DESIGN.md ("Messages that outside programs rely on"). Payloads are JSON objects,
 - ``magcap/cmd/<name>`` (queryables; a command is a ``get`` whose reply is its acknowledgement),
   ``name`` one of :class:`CommandName`; the query payload is the command, the reply a
   :class:`Reply`.
-- ``magcap/alive/sim`` (the backend's liveliness token) and ``magcap/alive/client/<client_id>``
-  (one per console).
+- ``magcap/alive/sim`` (the backend's liveliness token), ``magcap/alive/starting`` (declared
+  while the backend starts: compiling its kernels, long on the first run only) and
+  ``magcap/alive/client/<client_id>`` (one per console).
 
 Decoding is strict for commands: :func:`decode_command` returns a valid command or raises
 :class:`ProtocolError` (and nothing else), whose ``code`` and ``reason`` go straight into the
@@ -63,7 +64,12 @@ KEY_CMD_ALL = "magcap/cmd/**"
 KEY_ALIVE_ALL = "magcap/alive/**"
 """Matches every liveliness token (backend and consoles)."""
 KEY_ALIVE_SIM = "magcap/alive/sim"
-"""The backend's liveliness token."""
+"""The backend's liveliness token (declared once it serves commands and publishes state)."""
+KEY_ALIVE_STARTING = "magcap/alive/starting"
+"""Declared by a backend while it starts, before :data:`KEY_ALIVE_SIM`: it is building the
+simulation and compiling its numba kernels, which takes tens of seconds on the first run on a
+machine (later runs load them from numba's cache in about a second). Undeclared once the
+backend serves."""
 KEY_ALIVE_CLIENT_PREFIX = "magcap/alive/client"
 """Console liveliness tokens are ``magcap/alive/client/<client_id>``."""
 KEY_ALIVE_CLIENTS = "magcap/alive/client/*"
@@ -792,6 +798,7 @@ __all__ = [
     "KEY_ALIVE_CLIENTS",
     "KEY_ALIVE_CLIENT_PREFIX",
     "KEY_ALIVE_SIM",
+    "KEY_ALIVE_STARTING",
     "KEY_CMD_ALL",
     "KEY_CMD_PREFIX",
     "KEY_EVENTS",

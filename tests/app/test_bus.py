@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -11,6 +12,7 @@ from app.bus import Bus, CommandResult, ConnectionStatus
 from server import protocol as proto
 from server.zenoh_config import client_config
 from tests.app.fake_backend import FakeBackend
+from tests.server.harness import BackendProcess
 from tests.server.test_zenoh_config import free_port, wait_for
 
 
@@ -97,3 +99,27 @@ def test_bad_console_id_is_refused() -> None:
 
     with pytest.raises(InvalidInputError):
         Bus(client_config(free_port()), "not a valid id")
+
+
+def test_a_starting_backend_is_shown_as_starting_then_connected(
+    bus: Bus, port: int, tmp_path
+) -> None:
+    """The real backend: its start (the kernels' compilation) is told, not "disconnected"."""
+    assert bus.status is ConnectionStatus.DISCONNECTED
+    seen: list[ConnectionStatus] = []
+    backend = BackendProcess(port, [], tmp_path / "backend.log").start()
+    try:
+        deadline = time.monotonic() + 90.0
+        while bus.status is not ConnectionStatus.CONNECTED and time.monotonic() < deadline:
+            if not seen or seen[-1] is not bus.status:
+                seen.append(bus.status)
+            time.sleep(0.01)
+        seen.append(bus.status)
+    finally:
+        backend.stop()
+    assert ConnectionStatus.STARTING in seen, (seen, backend.log())
+    assert seen[-1] is ConnectionStatus.CONNECTED, seen
+    assert seen.index(ConnectionStatus.STARTING) < seen.index(ConnectionStatus.CONNECTED)
+    # The text the console's status line shows meanwhile.
+    assert ConnectionStatus.STARTING.value == "backend starting: compiling (first run only)"
+    wait_for(lambda: bus.status is ConnectionStatus.DISCONNECTED, "disconnected after the stop")

@@ -149,6 +149,7 @@ class StateProbe:
         self.session = zenoh.open(client_config(zenoh_port))
         self.state: proto.State | None = None
         self.count = 0
+        """States of new content received (:func:`server.protocol.is_new_content`)."""
         self._lock = threading.Lock()
         self._history: list[proto.State] = []
         self._sub = self.session.declare_subscriber(proto.KEY_STATE, self._on_state)
@@ -156,8 +157,8 @@ class StateProbe:
     def _on_state(self, sample: zenoh.Sample) -> None:
         state = proto.decode_state(sample.payload)
         with self._lock:
+            self.count += proto.is_new_content(self.state, state)
             self.state = state
-            self.count += 1
             self._history.append(state)
             del self._history[:-2000]
 
