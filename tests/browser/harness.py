@@ -63,14 +63,17 @@ def wait_for(
 class Proc:
     """A child process with its output in a log file; stopped with SIGTERM, then SIGKILL."""
 
-    def __init__(self, name: str, args: list[str], log_dir: Path) -> None:
+    def __init__(
+        self, name: str, args: list[str], log_dir: Path, env: dict[str, str] | None = None
+    ) -> None:
         self.name = name
         self.args = args
         self.log_path = log_dir / f"{name}.log"
+        self.env = env or {}
         self.proc: subprocess.Popen[bytes] | None = None
 
     def start(self) -> Proc:
-        env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1", **self.env)
         self._log = open(self.log_path, "ab")  # noqa: SIM115 (closed in stop)
         self.proc = subprocess.Popen(
             [sys.executable, *self.args],
@@ -105,9 +108,10 @@ class Proc:
             return ""
 
 
-def backend_proc(port: int, log_dir: Path) -> Proc:
-    """``python -m server`` in real time on ``port``."""
-    return Proc(f"server-{port}", ["-m", "server", "--port", str(port), "--speed", "1"], log_dir)
+def backend_proc(port: int, log_dir: Path, env: dict[str, str] | None = None) -> Proc:
+    """``python -m server`` in real time on ``port`` (``env``: extra environment variables)."""
+    args = ["-m", "server", "--port", str(port), "--speed", "1"]
+    return Proc(f"server-{port}", args, log_dir, env)
 
 
 def console_proc(
