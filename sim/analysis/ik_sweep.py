@@ -32,6 +32,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 
 import numpy as np
 
+from sim.arm.ik import descend
 from sim.arm.model import ArmMagnet
 from sim.arm.system import system_jacobians
 from sim.params import Params
@@ -53,8 +54,8 @@ _REPAIR_ROUNDS = 6
 # A cell the flood fails to reach from this many solved neighbours is left to multi-start.
 _FLOOD_ATTEMPTS = 3
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
-# Position rows of the IK residual divided by 0.1 m so metres and radians weigh alike.
-_ROW_SCALE = 0.1
+# Light damping: from a neighbour's solution the step is well conditioned.
+_DAMPING = 1e-6
 
 POOL_CONTEXT = "spawn"  # safe from a threaded caller (the console), unlike fork
 
@@ -89,42 +90,21 @@ def ik_from_seed(
     q0: np.ndarray,
     max_iter: int = MAX_ITER,
 ) -> tuple[np.ndarray, bool]:
-    """Damped Gauss–Newton from ``q0`` to a magnet position [m] and dipole; stops if it stalls.
-
-    Unlike :func:`sim.arm.ik.solve_magnet_ik` (a multi-start search) this gives up after a few
-    steps without progress. Joint limits are enforced by clamping.
-    """
-    q = np.clip(q0, arm.q_lower_rad, arm.q_upper_rad)
-    best, stall = math.inf, 0
-    eye = 1e-6 * np.eye(6)
-    for _ in range(max_iter):
-        pose, jac = arm.pose_and_actuator_jacobian(q)
-        dp = target_p - pose.position_m
-        m = pose.dipole
-        cos = min(1.0, max(-1.0, float(m @ target_m)))
-        h_err = math.acos(cos)
-        p_err = math.sqrt(float(dp @ dp))
-        if p_err < P_TOL_M and h_err < H_TOL_RAD:
-            return q, True
-        # Heading residual along the great circle, as a tangent vector at m̂_a.
-        tangent = target_m - cos * m
-        t_norm = math.sqrt(float(tangent @ tangent))
-        dm = tangent * (h_err / t_norm) if t_norm > 1e-12 else np.cross(m, [1.0, 0.0, 0.0])
-        score = p_err / _ROW_SCALE + h_err
-        if score < 0.999 * best:
-            best, stall = score, 0
-        else:
-            stall += 1
-            if stall >= _STALL_ITER:
-                break
-        err = np.concatenate([dp / _ROW_SCALE, dm])
-        jac[:3] /= _ROW_SCALE
-        step = jac.T @ np.linalg.solve(jac @ jac.T + eye, err)
-        n = math.sqrt(float(step @ step))
-        if n > 0.5:
-            step *= 0.5 / n
-        q = np.clip(q + step, arm.q_lower_rad, arm.q_upper_rad)
-    return q, False
+    """The one descent (:func:`sim.arm.ik.descend`) from ``q0`` with the sweep's settings: tight
+    tolerances, light damping (it starts at a neighbour's solution) and an early stop when it
+    stalls. Returns the joints and whether they converged."""
+    result = descend(
+        arm,
+        target_p,
+        target_m,
+        q0,
+        position_tol_m=P_TOL_M,
+        heading_tol_rad=H_TOL_RAD,
+        max_iterations=max_iter,
+        damping=_DAMPING,
+        stall_iterations=_STALL_ITER,
+    )
+    return result.q_rad, result.converged
 
 
 def random_seeds(arm: ArmMagnet, count: int, seed: int) -> list[np.ndarray]:

@@ -1,17 +1,29 @@
 """Inverse kinematics of the arm–magnet system: joints for a wanted magnet position and dipole.
 
 Five task coordinates (position, dipole direction; spin about the dipole is free), solved by
-damped least squares on J_A with joint limits enforced by clamping, from several seeds.
+damped least squares on J_A with joint limits enforced by clamping. :func:`descend` is the one
+descent (residual, row scale, step clip, clamping); :func:`solve_magnet_ik` runs it from
+several seeds, and the jfa map's sweep (:mod:`sim.analysis.ik_sweep`) runs it from solved
+neighbours, giving up when it stalls.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim.arm.model import ArmMagnet
 from sim.validation import unit_vector3, vector3
+
+ROW_SCALE_M = 0.1
+"""The position rows of the residual and of J_A are divided by this [m], so that metres and
+radians weigh alike."""
+MAX_STEP_RAD = 0.5
+"""A descent step longer than this (joint-space norm) [rad] is shortened to it."""
+DAMPING = 1e-4
+"""Default damping of the least-squares step (robust from far seeds)."""
 
 
 @dataclass(frozen=True)
@@ -57,8 +69,14 @@ def solve_magnet_ik(
     seeds += [rng.uniform(lo, hi) for _ in range(extra_seeds)]
     best: IKResult | None = None
     for q0 in seeds:
-        result = _descend(
-            arm, target_p, target_m, q0, position_tol_m, heading_tol_rad, max_iterations
+        result = descend(
+            arm,
+            target_p,
+            target_m,
+            q0,
+            position_tol_m=position_tol_m,
+            heading_tol_rad=heading_tol_rad,
+            max_iterations=max_iterations,
         )
         if result.converged:
             return result
@@ -72,78 +90,71 @@ def _score(r: IKResult) -> float:
     return r.position_error_m / 0.01 + r.heading_error_rad
 
 
-def _descend(
+def descend(
     arm: ArmMagnet,
     target_p: np.ndarray,
     target_m: np.ndarray,
     q0: np.ndarray,
-    p_tol: float,
-    h_tol: float,
-    iterations: int,
+    *,
+    position_tol_m: float,
+    heading_tol_rad: float,
+    max_iterations: int,
+    damping: float = DAMPING,
+    stall_iterations: int | None = None,
 ) -> IKResult:
-    q = np.clip(np.asarray(q0, dtype=float), arm.q_lower_rad, arm.q_upper_rad)
-    damping = 1e-4
-    p_err = h_err = np.inf
-    for _ in range(iterations):
+    """Damped Gauss–Newton from ``q0`` toward a magnet position [m] and unit dipole.
+
+    The residual is the position error (divided by :data:`ROW_SCALE_M`) and the heading error
+    along the great circle, as a tangent vector at m̂_a; each step
+    Jᵀ (J Jᵀ + damping·I)⁻¹ e is shortened to :data:`MAX_STEP_RAD` and the joints are clamped
+    to their limits. No input checks (hot path): callers pass a 3-vector and a unit vector.
+
+    Args:
+        damping: Of the step; smaller converges faster near a solution (the map's sweep
+            starts at a neighbour's solution), larger is steadier from far seeds.
+        stall_iterations: Give up after this many steps without a 0.1 % gain in the score
+            ‖Δp‖/ROW_SCALE_M + heading error (None: run ``max_iterations``).
+    """
+    lo, hi = arm.q_lower_rad, arm.q_upper_rad
+    q = np.clip(np.asarray(q0, dtype=float), lo, hi)
+    eye = damping * np.eye(6)
+    p_err = h_err = math.inf
+    best, stall = math.inf, 0
+    for _ in range(max_iterations):
         pose, jac = arm.pose_and_actuator_jacobian(q)
         dp = target_p - pose.position_m
-        # Heading residual along the great circle, expressed as a tangent vector at m̂_a.
-        cos = float(np.clip(pose.dipole @ target_m, -1.0, 1.0))
-        h_err = float(np.arccos(cos))
-        tangent = target_m - cos * pose.dipole
-        t_norm = np.linalg.norm(tangent)
-        dm = tangent * (h_err / t_norm) if t_norm > 1e-12 else np.zeros(3)
-        if h_err > np.pi - 1e-6:  # antipodal: any tangent direction works
-            dm = np.cross(pose.dipole, [1.0, 0.0, 0.0])
-            if np.linalg.norm(dm) < 0.5:
-                dm = np.cross(pose.dipole, [0.0, 1.0, 0.0])
-        p_err = float(np.linalg.norm(dp))
-        if p_err < p_tol and h_err < h_tol:
+        m = pose.dipole
+        cos = min(1.0, max(-1.0, float(m @ target_m)))
+        h_err = math.acos(cos)
+        p_err = math.sqrt(float(dp @ dp))
+        if p_err < position_tol_m and h_err < heading_tol_rad:
             return IKResult(q, True, p_err, h_err)
-        # Scale position rows by 1/0.1 m so metres and radians weigh alike.
-        err = np.concatenate([dp / 0.1, dm])
-        j = jac.copy()
-        j[:3] /= 0.1
-        step = j.T @ np.linalg.solve(j @ j.T + damping * np.eye(6), err)
-        norm = np.linalg.norm(step)
-        if norm > 0.5:
-            step *= 0.5 / norm
-        q = np.clip(q + step, arm.q_lower_rad, arm.q_upper_rad)
-    return IKResult(q, p_err < p_tol and h_err < h_tol, p_err, h_err)
+        if stall_iterations is not None:
+            score = p_err / ROW_SCALE_M + h_err
+            if score < 0.999 * best:
+                best, stall = score, 0
+            else:
+                stall += 1
+                if stall >= stall_iterations:
+                    break
+        err = np.concatenate([dp / ROW_SCALE_M, _heading_residual(m, target_m, cos, h_err)])
+        jac[:3] /= ROW_SCALE_M  # a fresh array per call
+        step = jac.T @ np.linalg.solve(jac @ jac.T + eye, err)
+        norm = math.sqrt(float(step @ step))
+        if norm > MAX_STEP_RAD:
+            step *= MAX_STEP_RAD / norm
+        q = np.clip(q + step, lo, hi)
+    return IKResult(q, p_err < position_tol_m and h_err < heading_tol_rad, p_err, h_err)
 
 
-def solve_magnet_pose_ik(
-    arm: ArmMagnet,
-    position_m: np.ndarray,
-    rotation: np.ndarray,
-    q_seed_rad: np.ndarray | None = None,
-    *,
-    tol: float = 1e-8,
-    max_iterations: int = 300,
-) -> IKResult:
-    """Joint angles for a full magnet pose (position and rotation, spin about the dipole too).
-
-    The five-DOF task leaves the spin about the dipole free; fixing it picks a point on the
-    arm's self-motion, which decides the arm's posture at a wrist singularity.
-    """
-    import pinocchio as pin
-
-    target = pin.SE3(np.asarray(rotation, dtype=float), vector3("position_m", position_m))
-    q = arm.q_home_rad.copy() if q_seed_rad is None else arm.check_q(q_seed_rad).copy()
-    err = np.full(6, np.inf)
-    for _ in range(max_iterations):
-        pin.framesForwardKinematics(arm.model, arm.data, q)
-        current = arm.data.oMf[arm.magnet_frame_id]
-        err = pin.log6(current.actInv(target)).vector
-        if np.linalg.norm(err) < tol:
-            break
-        jac = pin.computeFrameJacobian(arm.model, arm.data, q, arm.magnet_frame_id, pin.LOCAL)
-        step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), err)
-        norm = np.linalg.norm(step)
-        if norm > 0.3:
-            step *= 0.3 / norm
-        q = np.clip(q + step, arm.q_lower_rad, arm.q_upper_rad)
-    pose = arm.magnet_pose(q)
-    p_err = float(np.linalg.norm(pose.position_m - target.translation))
-    h_err = float(np.arccos(np.clip(pose.dipole @ target.rotation[:, 2], -1.0, 1.0)))
-    return IKResult(q, bool(np.linalg.norm(err) < 1e-6), p_err, h_err)
+def _heading_residual(m: np.ndarray, target_m: np.ndarray, cos: float, angle: float) -> np.ndarray:
+    """The rotation taking m̂_a to the target along the great circle, as a tangent vector at
+    m̂_a of length ``angle`` [rad]; any tangent direction when they are (nearly) opposite."""
+    if angle < math.pi - 1e-6:
+        tangent = target_m - cos * m
+        t_norm = math.sqrt(float(tangent @ tangent))
+        return tangent * (angle / t_norm) if t_norm > 1e-12 else np.zeros(3)
+    side = np.cross(m, [1.0, 0.0, 0.0])
+    if float(side @ side) < 0.25:
+        side = np.cross(m, [0.0, 1.0, 0.0])
+    return side
