@@ -27,7 +27,6 @@ from sim.arm.system import SystemJacobians, system_jacobians
 from sim.controller.lsq import (
     StepSolution,
     StepStatus,
-    minimize_on_sphere,
     singularity_metric,
     solve_step,
     solve_step_unchecked,
@@ -39,7 +38,6 @@ __all__ = [
     "CapsuleController",
     "ControllerConfig",
     "ControlStep",
-    "best_force_step",
     "constrained_joint_step",
     "StepSolution",
     "StepStatus",
@@ -219,30 +217,7 @@ def constrained_joint_step(
     c = delta_f_n * scale
     # The inputs are products of checked Jacobians and vectors built here: skip the checks.
     sol = solve_step_unchecked(a, b, delta_h, c, r_step_rad, damping=damping)
-    if sol.status in (StepStatus.INFEASIBLE_BALL, StepStatus.RANK_DEFICIENT):
-        sol = replace(sol, v=best_force_step(b, c, r_step_rad))
     return sol.v * cols, sol
-
-
-def best_force_step(b: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
-    """argmin ‖B v − c‖ subject to ‖v‖ ≤ r: the most force change the bound allows.
-
-    The safe step when (24) and (25) exclude each other (or B lost rank): rather than scaling
-    B⁺c down (which keeps its direction, dominated by B's weakest direction, where the
-    linearization is least trustworthy), solve the force least-squares problem in the ball
-    (a Levenberg–Marquardt step whose damping puts it on the sphere), by the same complete
-    diagonalization as the heading subproblem. Heading is given up entirely.
-    """
-    u, s, vt = np.linalg.svd(b, full_matrices=False)
-    uc = u.T @ c
-    keep = s > 1e-12 * s[0]
-    lam = (s[keep] ** 2).tolist()
-    g = (s[keep] * uc[keep]).tolist()
-    free = uc[keep] / s[keep]
-    if float(free @ free) <= r * r:
-        return free @ vt[keep]
-    y, _ = minimize_on_sphere(lam, g, r, mu_floor=0.0)
-    return np.asarray(y) @ vt[keep]
 
 
 class CapsuleController:

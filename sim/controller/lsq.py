@@ -13,8 +13,9 @@ diagonalization (W. W. Hager, "Minimizing a quadratic over a sphere", SIAM J. Op
 188–208, 2001), implemented in :func:`minimize_on_sphere`.
 
 The paper's two breakdowns are reported, not raised: B losing row rank, and the equality and
-the ball being mutually exclusive (ρ² < 0 in (28)). Both return the safe step described in
-:func:`solve_step`, which never exceeds the bound r.
+the ball being mutually exclusive (ρ² < 0 in (28)). Both return the force step described in
+:func:`solve_step` (the most force change the bound r allows; heading given up), which never
+exceeds r.
 
 This module checks inputs and shapes the results; the arithmetic is compiled, in
 :mod:`sim.controller.lsq_kernel` (one call per control tick: one SVD of B, one of the small AN, and
@@ -153,11 +154,14 @@ def solve_step(
 
     Breakdowns (reported in ``status``, never raised):
 
-    * RANK_DEFICIENT, σ_min(B) ≤ max(rank_rtol · σ_max(B), rank_atol): v is the minimum-norm
-      least-squares solution of B v ≈ c (over the singular values above that tolerance),
-      scaled down to length r if longer.
-    * INFEASIBLE_BALL, ρ² < 0: v = B⁺c · r / ‖B⁺c‖, the step of length r that keeps the
-      direction of the force change best.
+    * INFEASIBLE_BALL, ρ² < 0 (meeting (24) needs a step longer than r): v minimizes
+      ‖B v − c‖ over ‖v‖ ≤ r, the most force change the bound allows (a Levenberg–Marquardt
+      step on the sphere, :func:`sim.controller.lsq_kernel.force_step`). Scaling B⁺c down to
+      length r instead would keep its direction, dominated by B's weakest direction, where the
+      linearization is least trustworthy.
+    * RANK_DEFICIENT, σ_min(B) ≤ max(rank_rtol · σ_max(B), rank_atol): the same over the
+      singular directions above that tolerance; the minimum-norm least-squares solution of
+      B v ≈ c when it fits in the ball.
 
     Args:
         A: (m, n) heading rows; b: (m,) desired heading change (cost (23)).

@@ -59,22 +59,18 @@ def solve_core(A, B, b, c, r, rank_rtol, rank_atol, damping):
     U, s, Vt = np.linalg.svd(B)
     rank_tol = max(rank_rtol * s[0], rank_atol)
     if s[p - 1] <= rank_tol:
-        # Breakdown (i): the minimum-norm least-squares solution of B v ≈ c, cut to length r.
-        v = np.zeros(n)
-        for i in range(p):
-            if s[i] > rank_tol:
-                v += (np.dot(U[:, i], c) / s[i]) * Vt[i]
-        norm = _norm(v)
-        if norm > r:
-            v *= r / norm
-        return _bounded(v, r), RANK_DEFICIENT, 0.0, s
+        # Breakdown (i): the force step over B's directions above the rank tolerance.
+        count = 0
+        while count < p and s[count] > rank_tol:
+            count += 1
+        return force_step(U, s, Vt, c, r, count), RANK_DEFICIENT, 0.0, s
 
     z = np.dot(c, U) / s  # B⁺c = V[:, :p] z, the equality part of (26)
     v0_norm = _norm(z)  # ‖B⁺c‖ (V is orthogonal)
     rho_sq = r * r - v0_norm * v0_norm  # (28)
     if rho_sq < 0.0:
-        v = np.dot(z * (r / v0_norm), np.ascontiguousarray(Vt[:p]))
-        return _bounded(v, r), INFEASIBLE_BALL, 0.0, s
+        # Breakdown (ii): (24) and (25) exclude each other: the most force change within r.
+        return force_step(U, s, Vt, c, r, p), INFEASIBLE_BALL, 0.0, s
 
     AV = np.dot(A, Vt.T)  # A in B's right-singular basis: first p columns on B⁺c, the rest on k
     M = np.ascontiguousarray(AV[:, p:])  # AN of (29)
@@ -110,6 +106,31 @@ def solve_core(A, B, b, c, r, rank_rtol, rank_atol, damping):
     coords[:p] = z
     coords[p:] = np.dot(y, Qt)
     return _bounded(np.dot(coords, Vt), r), status, mu, s
+
+
+@njit(cache=True)
+def force_step(U, s, Vt, c, r, count):
+    """argmin ‖B v − c‖ subject to ‖v‖ ≤ r, v in the span of B's first ``count`` right-singular
+    vectors (B = U S Vᵀ, s descending and > 0 over those).
+
+    The minimum-norm least-squares step when it fits in the ball; otherwise a
+    Levenberg–Marquardt step whose damping μ puts it on the sphere: in B's singular basis,
+    minimize Σ s_i² y_i² − 2 s_i (Uᵀc)_i y_i on ‖y‖ = r (:func:`sphere_core`). Rather than
+    scaling B⁺c down, which keeps its direction (dominated by B's weakest direction, where the
+    linearization is least trustworthy), this gives up force where it is dearest.
+    """
+    n = Vt.shape[1]
+    if count == 0:
+        return np.zeros(n)
+    uc = np.dot(c, np.ascontiguousarray(U[:, :count]))
+    sv = s[:count]
+    free = uc / sv
+    if _norm(free) <= r:
+        y = free
+    else:
+        # Convex (s_i² > 0) with the free minimizer outside: μ > 0, no hard case.
+        y, _ = sphere_core(sv * sv, sv * uc, r, 0.0, False)
+    return _bounded(np.dot(y, np.ascontiguousarray(Vt[:count])), r)
 
 
 @njit(cache=True)

@@ -75,32 +75,3 @@ def test_bad_vectors_raise(arm, params, hover) -> None:
     q, centre = hover
     with pytest.raises(ShapeError):
         CapsuleController(arm, params).step(q, centre[:2], np.zeros(3), centre, centre)
-
-
-def test_best_force_step_is_the_force_least_squares_in_the_ball() -> None:
-    """When force and bound conflict the step minimizes ‖Bv − c‖ over ‖v‖ ≤ r (vs scipy)."""
-    from scipy.optimize import NonlinearConstraint, minimize
-
-    from sim.controller.capsule_controller import best_force_step
-
-    rng = np.random.default_rng(7)
-    for _ in range(30):
-        b = rng.normal(size=(3, 6)) * rng.uniform(0.05, 2.0, size=(3, 1))
-        c = rng.normal(size=3)
-        r = rng.uniform(0.01, 0.2)
-        v = best_force_step(b, c, r)
-        assert np.linalg.norm(v) <= r * (1 + 1e-9)
-        ball = NonlinearConstraint(lambda x: x @ x, -np.inf, r * r)
-        best = min(
-            (
-                minimize(
-                    lambda x, b=b, c=c: np.sum((b @ x - c) ** 2), x0, constraints=[ball],
-                    method="SLSQP",
-                    options={"ftol": 1e-14, "maxiter": 500},
-                )
-                for x0 in (np.zeros(6), v, rng.normal(size=6) * r / 3)
-            ),
-            key=lambda res: res.fun,
-        )  # fmt: skip
-        ours = float(np.sum((b @ v - c) ** 2))
-        assert ours <= best.fun * (1 + 1e-6) + 1e-12

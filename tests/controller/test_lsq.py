@@ -279,8 +279,29 @@ def test_unconstrained_step_equals_pseudoinverse_of_rank_five_jacobian():
 # --- the paper's two breakdowns ---------------------------------------------------------------
 
 
-def test_infeasible_ball_returns_scaled_force_step():
+def force_reference(B, c, r, rng, v):
+    """Least ‖B x − c‖² over ‖x‖ ≤ r by SLSQP from three starts (one is the solver's ``v``)."""
+    ball = {
+        "type": "ineq",
+        "fun": lambda x: np.array([r * r - x @ x]),
+        "jac": lambda x: -2 * x[None],
+    }
+    best = math.inf
+    for x0 in (np.zeros(B.shape[1]), v, rng.normal(size=B.shape[1]) * r / 3):
+        res = minimize(
+            lambda x: float(np.sum((B @ x - c) ** 2)), x0,
+            jac=lambda x: 2 * B.T @ (B @ x - c), constraints=[ball], method="SLSQP",
+            options={"ftol": 1e-15, "maxiter": 1000},
+        )  # fmt: skip
+        if res.x @ res.x <= r * r * (1 + 1e-9):
+            best = min(best, float(res.fun))
+    return best
+
+
+def test_infeasible_ball_returns_the_most_force_change_the_bound_allows():
+    """ρ² < 0: v minimizes ‖B v − c‖ over ‖v‖ ≤ r (vs SLSQP), better than B⁺c scaled to r."""
     rng = np.random.default_rng(31)
+    better = 0
     for _ in range(N_PROBLEMS):
         A, B, b, c = random_problem(rng)
         v0 = np.linalg.pinv(B) @ c
@@ -290,12 +311,16 @@ def test_infeasible_ball_returns_scaled_force_step():
         assert sol.status is StepStatus.INFEASIBLE_BALL
         assert sol.heading_sacrificed
         assert sol.multiplier == 0.0
-        np.testing.assert_allclose(sol.v, v0 * r / np.linalg.norm(v0), rtol=1e-9, atol=1e-14)
-        expected = np.linalg.norm(c) * (1 - r / np.linalg.norm(v0))
-        assert sol.equality_residual == pytest.approx(expected, rel=1e-8)
+        assert np.linalg.norm(sol.v) == pytest.approx(r, rel=1e-9)  # on the sphere
+        ours = sol.equality_residual**2
+        assert ours <= force_reference(B, c, r, rng, sol.v) * (1 + COST_RTOL) + COST_ATOL
+        scaled = float(np.linalg.norm(B @ (v0 * r / np.linalg.norm(v0)) - c) ** 2)
+        assert ours <= scaled * (1 + 1e-12)
+        better += ours < scaled * (1 - 1e-6)
+    assert better > N_PROBLEMS // 2  # and strictly better, on most problems
 
 
-def test_rank_deficient_b_returns_bounded_least_squares_step():
+def test_rank_deficient_b_returns_the_bounded_force_step():
     rng = np.random.default_rng(32)
     for i in range(N_PROBLEMS):
         A, B, b, c = random_problem(rng)
@@ -306,8 +331,13 @@ def test_rank_deficient_b_returns_bounded_least_squares_step():
         check_solution(sol, A, B, b, c, r)
         assert sol.status is StepStatus.RANK_DEFICIENT
         assert sol.heading_sacrificed
-        expected = v_ls * min(1.0, r / np.linalg.norm(v_ls))
-        np.testing.assert_allclose(sol.v, expected, rtol=1e-7, atol=1e-9 * np.linalg.norm(v_ls))
+        if i % 2:  # the least-squares step fits in the ball: it is the answer
+            np.testing.assert_allclose(sol.v, v_ls, rtol=1e-7, atol=1e-9 * np.linalg.norm(v_ls))
+        else:
+            ours = sol.equality_residual**2
+            assert ours <= force_reference(B, c, r, rng, sol.v) * (1 + COST_RTOL) + COST_ATOL
+        # Never a component along null(B): it would cost length and buy no force.
+        assert np.linalg.norm(null_space(B).T @ sol.v) <= 1e-9 * np.linalg.norm(v_ls)
 
 
 def test_rank_tolerances():
