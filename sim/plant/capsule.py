@@ -45,7 +45,7 @@ from sim.errors import InvalidInputError, OutOfRangeError, ZeroVectorError
 from sim.magnetics.dipole import MU0
 from sim.params import Params
 from sim.plant.body_model import CapsuleBody, capsule_body
-from sim.plant.capsule_kernel import MAX_OMEGA_DT, MAX_SUBSTEPS, advance, body_vector, substep
+from sim.plant.capsule_kernel import advance, body_vector, substep, substep_count
 from sim.plant.fields import DipoleField, MagnetState, TruthField
 from sim.validation import positive_scalar, unit_vector3, vector3
 
@@ -310,13 +310,18 @@ class CapsulePlant:
         self._steps += n
 
     def _step_python_field(self, magnet_state: MagnetState, n_steps: int, ext: np.ndarray) -> None:
-        """:meth:`step` for a field evaluated in Python (its ``force_torque_fast``)."""
+        """:meth:`step` for a field evaluated in Python (its ``force_torque_fast``).
+
+        Why a second loop beside the kernel's :func:`~sim.plant.capsule_kernel.advance`: a
+        compiled loop cannot call a Python field (magpylib's cylinder) at each substep, so
+        here the loop runs in Python around the same compiled substep (and substep count).
+        ``tests/plant/test_capsule.py`` binds the two: a point-dipole field taken through this
+        path follows the kernel's trajectory.
+        """
         dt, s, mc = self.dt_s, self._s, self.body.moment_a_m2
         pa = np.asarray(magnet_state.position_m, dtype=float)
         for _ in range(n_steps):
-            n_sub = 1
-            if self._omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
-                n_sub = min(MAX_SUBSTEPS, math.ceil(math.sqrt(self._omega2) * dt / MAX_OMEGA_DT))
+            n_sub = substep_count(self._omega2, dt)
             h = dt / n_sub
             for _ in range(n_sub):
                 px, py, pz, _, _, _, qw, qx, qy, qz = s[:10].tolist()

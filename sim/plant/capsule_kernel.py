@@ -102,6 +102,15 @@ def principal_axis(s):
 
 
 @njit(cache=True)
+def substep_count(omega2, dt):
+    """Substeps of a step of ``dt`` [s] so that ω_n·dt_sub ≤ :data:`MAX_OMEGA_DT` (at most
+    :data:`MAX_SUBSTEPS`), ω_n² [1/s²] the previous substep's estimate."""
+    if omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
+        return min(MAX_SUBSTEPS, math.ceil(math.sqrt(omega2) * dt / MAX_OMEGA_DT))
+    return 1
+
+
+@njit(cache=True)
 def advance(s, sources, ext, body, box, dt, n_steps, omega2, last):
     """``n_steps`` steps of ``dt`` [s] under the point-dipole ``sources``; returns ω_n² [1/s²].
 
@@ -115,9 +124,7 @@ def advance(s, sources, ext, body, box, dt, n_steps, omega2, last):
     has_magnet = sources.shape[0] > 0
     pa = sources[0, 0:3].copy() if has_magnet else np.zeros(3)  # the actuator comes first
     for _ in range(n_steps):
-        n_sub = 1
-        if omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
-            n_sub = min(MAX_SUBSTEPS, math.ceil(math.sqrt(omega2) * dt / MAX_OMEGA_DT))
+        n_sub = substep_count(omega2, dt)
         h = dt / n_sub
         for _ in range(n_sub):
             if has_magnet:

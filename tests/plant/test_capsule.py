@@ -351,3 +351,74 @@ def test_heading_quaternion_and_state_views(plant, params) -> None:
     np.testing.assert_allclose(
         w.total, w.magnetic + w.apparent_weight + w.drag + w.contact + w.external
     )
+
+
+class PythonPathField:
+    """A real point-dipole or distorted field without its source array: the plant then takes
+    the Python-field path (as for the cylinder) instead of the compiled loop."""
+
+    def __init__(self, inner) -> None:
+        self._inner = inner
+        self.model = inner.model
+
+    def field(self, state, points_m):
+        return self._inner.field(state, points_m)
+
+    def force_torque(self, state, capsule_position_m, capsule_moment_a_m2):
+        return self._inner.force_torque(state, capsule_position_m, capsule_moment_a_m2)
+
+    def force_torque_fast(self, state, px, py, pz, mx, my, mz):
+        return self._inner.force_torque_fast(state, px, py, pz, mx, my, mz)
+
+
+@pytest.mark.parametrize("model", [FieldModel.DIPOLE, FieldModel.DISTORTED])
+def test_the_python_field_path_follows_the_compiled_one(params, model) -> None:
+    """The two stepping loops (the kernel's, and the Python one the cylinder needs) agree:
+    with DIPOLE a lift-off from the floor (contact, then flight), with DISTORTED the arm's
+    magnet and wrist moving over a capsule in mid-tank; substeps included."""
+    from sim.arm.model import ArmMagnet
+    from sim.plant.fields import magnet_state
+    from sim.scenario.presets import hover_configuration
+
+    compiled = CapsulePlant(params, make_field(model, params))
+    python = CapsulePlant(params, PythonPathField(make_field(model, params)))
+    ma, mc = params.actuator.dipole_moment_a_m2, params.capsule.dipole_moment_a_m2
+    r_eq = mg.equilibrium_distance(ma, mc, params.capsule.apparent_weight_n)
+    centre = np.asarray(params.scene.tank_center_m)
+    arm = ArmMagnet(params)
+    q_hover = hover_configuration(arm, params)
+    for plant in (compiled, python):
+        plant.reset(heading=DOWN, position_m=None if model is FieldModel.DIPOLE else centre)
+    start = compiled.state.position_m
+    for k in range(50):
+        if model is FieldModel.DIPOLE:  # just inside the equilibrium distance, a little aside
+            state = above(start + np.array([0.004, 0.0, 0.0]), r_eq - 0.002 - 1e-5 * k)
+        else:
+            state = magnet_state(arm, q_hover + 0.001 * k, params.distortion)
+        compiled.step(state, n_steps=10)
+        python.step(state, n_steps=10)
+    assert compiled.state.t_s == pytest.approx(0.5)
+    assert np.linalg.norm(compiled.state.position_m - start) > 2e-4  # it moved: not at rest
+    assert_same_state(compiled, python)
+
+
+def test_the_python_field_path_splits_steps_like_the_compiled_one(params) -> None:
+    """Magnet 4 cm above the lid, the capsule spinning (ω_n·dt ≈ 0.6 unsplit): substeps."""
+    top = params.scene.tank_max_m[2]
+    pc = np.array([*params.scene.tank_center_m[:2], top - 0.02])
+    ms = MagnetState(np.array([*pc[:2], top + 0.02]), DOWN)
+    compiled = CapsulePlant(params, make_field(FieldModel.DIPOLE, params))
+    python = CapsulePlant(params, PythonPathField(make_field(FieldModel.DIPOLE, params)))
+    for plant in (compiled, python):
+        plant.reset(pc, np.array([1.0, 0.0, 0.0]), angular_velocity_rad_s=[0.0, 30.0, 0.0])
+        plant.step(ms, 200)
+    assert compiled._omega2 * compiled.dt_s**2 > 0.3**2  # the case that needs substeps
+    assert_same_state(compiled, python)
+
+
+def assert_same_state(a_plant: CapsulePlant, b_plant: CapsulePlant) -> None:
+    a, b = a_plant.state, b_plant.state
+    assert a.t_s == b.t_s
+    np.testing.assert_allclose(b.position_m, a.position_m, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.orientation_wxyz, a.orientation_wxyz, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.velocity_m_s, a.velocity_m_s, rtol=0, atol=1e-12)
