@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any
+
+import pytest
 
 from tests.browser import harness as h
 from tests.browser.conftest import Stack
@@ -30,7 +33,12 @@ def test_the_map_slice_is_computed_in_the_background_and_shown(page: Any, stack:
         timeout=90_000,
     )
     text = jfa_text(page)
-    assert "yz plane" in text and "near-singular" in text, text
+    shown = re.search(r"yz plane for ĥ = \[(?P<h>[^\]]*)\]: (?P<pct>\S+) % of the", text)
+    assert shown is not None, text
+    # The slice of the target's heading, with the share of it near the singularity.
+    heading = [float(x) for x in shown["h"].split(",")]
+    assert heading == pytest.approx(stack.probe.state.target_heading, abs=0.006), text
+    assert 0.0 <= float(shown["pct"]) < 20.0, text
     assert stack.probe.wait_state(lambda s: s.seq > seq_before + 10, "states flowing").seq
     page.get_by_label("Show J̃_FA map", exact=True).click()
     page.wait_for_function(

@@ -34,6 +34,7 @@ def test_step_meets_the_force_change_within_the_bound(arm, params, hover) -> Non
     cfg = ControllerConfig()
     ctl = CapsuleController(arm, params, cfg)
     rng = np.random.default_rng(0)
+    unconstrained = 0
     for _ in range(50):
         err = rng.normal(size=3) * 0.002
         step = ctl.step(
@@ -41,8 +42,10 @@ def test_step_meets_the_force_change_within_the_bound(arm, params, hover) -> Non
         )
         assert np.linalg.norm(step.dq_rad) <= cfg.r_step_rad * (1 + 1e-9)
         if step.status.name == "UNCONSTRAINED":
+            unconstrained += 1
             assert step.force_residual_n < 1e-9
         assert (np.abs(step.dq_rad) <= arm.qd_max_rad_s / cfg.control_rate_hz + 1e-12).all()
+    assert unconstrained >= 10  # the force equality was checked, not skipped every time
 
 
 def test_weighted_joint_is_held_back(arm, params, hover) -> None:

@@ -135,6 +135,7 @@ def test_same_seed_same_stream() -> None:
     a = run_plant(PositionSensor(cfg, seed=5), 1.0)
     b = run_plant(PositionSensor(cfg, seed=5), 1.0)
     c = run_plant(PositionSensor(cfg, seed=6), 1.0)
+    assert len(a) > 50  # about 90 samples a second, a fifth dropped
     assert [(t, m.t_measured_s) for t, m in a] == [(t, m.t_measured_s) for t, m in b]
     assert all(
         np.array_equal(x.position_m, y.position_m) for (_, x), (_, y) in zip(a, b, strict=True)

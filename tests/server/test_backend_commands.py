@@ -225,18 +225,17 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
 
 
 def test_localization_loss_holds_the_arm_and_refuses_motion(tmp_path) -> None:
-    """A scheduled outage (sim seconds 20 to 22): state says lost, the arm holds, then resumes."""
-    args = ("--speed", "5", "--outage", "20:22")  # the outage comes 4 s after the start
+    """A scheduled outage (sim seconds 20 to 26): state says lost, the arm holds, then resumes."""
+    args = ("--speed", "5", "--outage", "20:26")  # 4 s after the start, lost for > 1 s of wall
     with backend(tmp_path, *args) as proc, Client(proc.port, "op") as c:
         c.take_lease()
         lost = c.wait_state(lambda s: s.localization.status == proto.LocalizationStatus.LOST)
-        reply = c.jog("position", (0.0, 0.0, 0.001))
-        if c.latest().localization.status == proto.LocalizationStatus.LOST:
-            assert not reply.accepted and reply.code == C.LOCALIZATION_LOST, reply
+        reply = c.jog("position", (0.0, 0.0, 0.001))  # within ms: still lost for a second
+        assert not reply.accepted and reply.code == C.LOCALIZATION_LOST, reply
         held = [s.q for _, s in c.states if s.localization.status == "lost" and s.t >= lost.t]
         assert len(set(held)) == 1  # not one joint moved while lost
         back = c.wait_state(lambda s: s.localization.status == proto.LocalizationStatus.OK)
-        # Measurements return at 22 s; the first state seen says so within a state period of
+        # Measurements return at 26 s; the first state seen says so within a state period of
         # the recovery, later only when a loaded machine makes the 5× loop publish sparsely.
-        assert 22.0 <= back.t < 24.0
+        assert 26.0 <= back.t < 28.0
         assert c.jog("position", (0.0, 0.0, 0.0)).accepted

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 
@@ -65,7 +66,11 @@ def test_paced_at_speed_one_the_clock_follows_the_wall(sim: Simulation) -> None:
     assert len(states) / (w1 - w0) >= 150.0
     assert [s.seq for _, s in states] == list(range(s0.seq, s0.seq + len(states)))
     assert all(s.lease == "someone" for _, s in states)
-    assert "ticks/s" in loop.stats.summary(time.monotonic())
+    summary = loop.stats.summary(time.monotonic())
+    rates = re.match(r"(?P<ticks>\S+) ticks/s, (?P<states>\S+) states/s", summary)
+    assert rates is not None, summary
+    assert float(rates["ticks"]) == pytest.approx(25.0, rel=0.15), summary
+    assert float(rates["states"]) == pytest.approx(200.0, rel=0.15), summary
 
 
 def test_speed_factor_and_free_run(sim: Simulation) -> None:
