@@ -33,13 +33,7 @@ from typing import Annotated, Any
 
 import msgspec
 
-from sim.errors import (
-    MAX_REASON_CHARS,
-    InvalidInputError,
-    NonFiniteError,
-    ProtocolError,
-    ShapeError,
-)
+from sim.errors import InvalidInputError, MagcapError, NonFiniteError, ShapeError
 
 # sim's own enums, carried on the wire as they are: one definition for both layers
 from sim.estimation.localization import LocalizationStatus
@@ -262,6 +256,41 @@ class RejectCode(StrEnum):
 # --------------------------------------------------------------------------------------------
 # Errors
 # --------------------------------------------------------------------------------------------
+
+MAX_REASON_CHARS = 300
+"""Longest human-readable reason carried by a :class:`ProtocolError` [characters]."""
+
+
+class ProtocolError(MagcapError, ValueError):
+    """A payload or key is not a valid message: the only error the wire decoders raise.
+
+    Attributes:
+        code: The rejection code to reply with.
+        reason: Human-readable explanation naming the bad field (also ``str(error)``).
+        field: Path of the offending field (``"delta[2]"``), or None when not one field.
+        seq: The command's ``seq`` when it could still be read from the payload, else None.
+        client: The command's ``client`` when it could still be read, else None.
+    """
+
+    def __init__(
+        self,
+        code: RejectCode,
+        reason: str,
+        *,
+        field: str | None = None,
+        seq: int | None = None,
+        client: str | None = None,
+    ) -> None:
+        self.code = code
+        self.reason = _clip(reason, MAX_REASON_CHARS)
+        self.field = None if field is None else _clip(field, 100)
+        self.seq = seq
+        self.client = client
+        super().__init__(self.reason)
+
+
+def _clip(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # --------------------------------------------------------------------------------------------

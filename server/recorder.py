@@ -26,9 +26,25 @@ from pathlib import Path
 import msgspec
 
 from server import protocol as proto
-from sim.errors import RecordingError
+from sim.errors import MagcapError
 
 log = logging.getLogger(__name__)
+
+
+class RecordingError(MagcapError):
+    """A ``--replay`` file is missing or a line of it is not a recorded message, or a
+    ``--record`` file cannot be written.
+
+    Attributes:
+        path: The file.
+        problem: What is wrong, with the line number when one line is at fault.
+    """
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"{path}: {problem}")
+
 
 RECORDED_KEYS = (proto.KEY_STATE, proto.KEY_EVENTS)
 """The keys a recording holds."""

@@ -2,16 +2,14 @@
 
 Every input check raises one of these, never ``assert``. Each carries the offending argument's
 name, the bad value and what was expected, so that a caller (or the backend, replying to a
-command) can say exactly what was wrong.
+command) can say exactly what was wrong. Errors of the backend's own concerns derive from the
+same base, :class:`MagcapError`, where those concerns live: ``server.protocol.ProtocolError``
+(the wire), ``server.recorder.RecordingError`` (recordings).
 """
 
 from __future__ import annotations
 
-from enum import Enum
 from typing import Any
-
-#: Longest human-readable reason carried by a :class:`ProtocolError` [characters].
-MAX_REASON_CHARS = 300
 
 
 class MagcapError(Exception):
@@ -69,47 +67,6 @@ class ExecutorUnavailableError(MagcapError, RuntimeError):
     def __init__(self, name: str, install: str) -> None:
         self.name, self.install = name, install
         super().__init__(f"--executor {name} needs the {name!r} package, not installed: {install}")
-
-
-class ProtocolError(MagcapError, ValueError):
-    """A payload or key is not a valid message: the only error the wire decoders raise.
-
-    Attributes:
-        code: The rejection code to reply with (``server.protocol.RejectCode``).
-        reason: Human-readable explanation naming the bad field (also ``str(error)``).
-        field: Path of the offending field (``"delta[2]"``), or None when not one field.
-        seq: The command's ``seq`` when it could still be read from the payload, else None.
-        client: The command's ``client`` when it could still be read, else None.
-    """
-
-    def __init__(
-        self,
-        code: Enum,
-        reason: str,
-        *,
-        field: str | None = None,
-        seq: int | None = None,
-        client: str | None = None,
-    ) -> None:
-        self.code = code
-        self.reason = _clip(reason, MAX_REASON_CHARS)
-        self.field = None if field is None else _clip(field, 100)
-        self.seq = seq
-        self.client = client
-        super().__init__(self.reason)
-
-
-class RecordingError(ParameterFileError):
-    """A ``--replay`` file is missing or a line of it is not a recorded message.
-
-    Attributes:
-        path: The file.
-        problem: What is wrong, with the line number when one line is at fault.
-    """
-
-
-def _clip(text: str, limit: int) -> str:
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _summary(value: Any) -> str:

@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 
 from server import protocol as proto
-from server.recorder import Recorder, paced, read_recording
-from sim.errors import RecordingError
+from server.recorder import Recorder, RecordingError, paced, read_recording
 from tests.server.harness import BackendProcess, Client, backend, free_port, wait_for
 
 pytestmark = pytest.mark.timeout(120)
