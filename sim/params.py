@@ -21,7 +21,6 @@ class ActuatorParams:
     dipole_moment_a_m2: float
     diameter_m: float
     height_m: float
-    remanence_t: float
     mount_gap_m: float
 
     @property

@@ -8,7 +8,7 @@ points expressed in the magnet's cylindrical coordinates: the object interface
 Polarization: along the dipole, of magnitude J = μ0 ‖m_a‖ / V with V = π (d/2)² h, so that the
 cylinder's moment equals the paper's ‖m_a‖ = 26.2 A·m² exactly (a uniformly magnetized body has
 m = M V = J V / μ0). For 31.75 × 31.75 mm that is J = 1.310 T, within 1 % of grade N42's nominal
-remanence of 1.32 T (``[actuator] remanence_t``; the N42 range is 1.28–1.32 T), so the paper's
+remanence of 1.32 T (the N42 range is 1.28–1.32 T), so the paper's
 moment and the grade agree; matching the moment keeps the far field identical to the dipole's.
 
 Force and torque on the capsule dipole m_c at p_c: f = μ0 ∇(m_c·H) (H is curl-free outside the
