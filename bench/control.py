@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,6 +19,15 @@ from sim.experiments.runner import RunSettings, simulation_for
 from sim.params import load_params
 from sim.plant.fields import FieldModel
 from sim.scenario.presets import hover_configuration, make_maneuver
+
+KEYS = {
+    "control_step_us_p50": "control step core: kinematics, J_F, constrained LSQ solve, w [µs]",
+    "controller_tick_us_p50": "one whole controller tick (PID, heading, limits, solve) [µs]",
+    "sim_realtime_factor": "closed loop (dipole truth field) simulated s per wall s, RCM",
+    "sim_realtime_factor_cylinder": "the same with the finite-cylinder truth field (magpylib)",
+}
+CYLINDER_SIM_S = 4.0
+"""Simulated seconds of the cylinder run (it is the slow one)."""
 
 
 def run() -> dict[str, float]:
@@ -57,8 +67,15 @@ def run() -> dict[str, float]:
     for _ in range(ticks):
         sim.step_control()
     wall = time.perf_counter() - start
+    cylinder = simulation_for(replace(settings, field_model=FieldModel.CYLINDER), params, arm)
+    cylinder.start_preset(maneuver)
+    start = time.perf_counter()
+    while cylinder.t_s < CYLINDER_SIM_S:
+        cylinder.step_control()
+    cylinder_wall = time.perf_counter() - start
     return {
         "control_step_us_p50": core_us,
         "controller_tick_us_p50": tick_us,
         "sim_realtime_factor": sim.t_s / wall,
+        "sim_realtime_factor_cylinder": cylinder.t_s / cylinder_wall,
     }

@@ -8,6 +8,12 @@ from bench.timing import median_us
 from sim import magnetics as mg
 from sim.params import load_params
 
+KEYS = {
+    "dipole_force_us_p50": "point-dipole force on the capsule, one configuration [µs]",
+    "aligned_force_us_p50": "aligned-capsule force f_m (eq. 6 with eq. 7) [µs]",
+    "actuation_jacobian_us_p50": "actuation Jacobian J_F (eq. 10), one configuration [µs]",
+}
+
 
 def run() -> dict[str, float]:
     params = load_params()

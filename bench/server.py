@@ -1,15 +1,10 @@
 """Figures of the backend (``python -m server``), measured from outside like a console would.
 
-Starts its own backend subprocess (real time, a free loopback port) and reports:
-
-- ``cmd_ack_ms_p50`` / ``cmd_ack_ms_p99``: a jog's round trip, from a client's ``get`` to its
-  reply [ms] (the holder's small position jogs, at 25 per second, each through the gate);
-- ``cmd_ack_rejected_ms_p50``: the same for a command refused before the gate [ms];
-- ``state_hz``: state samples of new content per second at a subscriber, over 5 s (messages
-  whose capsule position or joints differ from the one before:
-  :func:`server.protocol.is_new_content`);
-- ``state_hz_under_flood``: the same while another process floods bad commands (``flood_hz``
-  of them per second, sent without waiting for replies).
+Starts its own backend subprocess (real time, a free loopback port) and reports :data:`KEYS`:
+jog round trips (the holder's small position jogs, 25 per second, each through the gate, and
+the same refused before the gate), the state rate as new content at a subscriber
+(:func:`server.protocol.is_new_content`) over 5 s, and the same while another process floods
+bad commands (``flood_hz`` of them per second, sent without waiting for replies).
 
 ``python -m bench.server --flood PORT SECONDS RATE_HZ`` is the flooding process.
 """
@@ -91,7 +86,22 @@ def flood(port: int, seconds: float, rate_hz: float) -> int:
         session.close()
 
 
-def run() -> dict[str, float]:
+KEYS = {
+    "cmd_ack_ms_p50": "jog round trip, client get to reply, through the gate (median) [ms]",
+    "cmd_ack_ms_p99": "the same, 99th percentile [ms]",
+    "cmd_ack_rejected_ms_p50": "round trip of a jog refused before the gate (median) [ms]",
+    "cmd_acks_measured": "accepted jogs measured",
+    "state_hz": "state samples of new content per second at a subscriber, speed 1 [Hz]",
+    "state_hz_under_flood": "the same while another process floods bad commands [Hz]",
+    "flood_hz": "bad commands per second the flooding process sent",
+}
+
+
+def run() -> dict[str, object]:
+    """Every key of :data:`KEYS`; a phase that fails leaves its keys null and says why in
+    ``server_error`` (the other phases still report)."""
+    out: dict[str, object] = dict.fromkeys(KEYS)
+    errors: list[str] = []
     port = _free_port()
     log = tempfile.NamedTemporaryFile(  # noqa: SIM115 - the backend writes it until the end
         prefix="bench-server-", suffix=".log", delete=False
@@ -110,10 +120,17 @@ def run() -> dict[str, float]:
         counter[0] += proto.is_new_content(last[0], state)
         last[0] = state
 
+    def phase(name: str, measure) -> None:
+        try:
+            out.update(measure())
+        except Exception as exc:  # noqa: BLE001 - reported, and the next phase still runs
+            errors.append(f"{name}: {type(exc).__name__}: {exc}")
+
+    failed = False
     try:
         token = session.liveliness().declare_token(proto.alive_client_key(CLIENT))
         subscriber = session.declare_subscriber(proto.KEY_STATE, on_state)
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + 90.0
         while counter[0] == 0:
             if time.monotonic() > deadline or backend.poll() is not None:
                 raise RuntimeError(f"the backend did not start; see {log.name}")
@@ -123,45 +140,65 @@ def run() -> dict[str, float]:
         if not reply.accepted:
             raise RuntimeError(f"could not take the lease: {reply.reason}")
         time.sleep(3.0)  # the capsule lifts off the floor and settles
-
-        acks, refused = [], []
-        for i in range(JOGS):
-            body = {"client": CLIENT, "seq": i, "kind": "position", "frame": "world",
-                    "delta": [0.0, 0.0, 0.0005 if i % 2 else -0.0005]}  # fmt: skip
-            ms, reply = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(body).encode())
-            if reply.accepted:
-                acks.append(ms)
-            other = dict(body, client="not-the-holder")
-            ms, _ = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(other).encode())
-            refused.append(ms)
-            time.sleep(1.0 / JOG_HZ)
-
-        state_hz = _state_hz(counter, STATE_WINDOW_S)
-
-        sent: list[int] = []
-        flooder = threading.Thread(
-            target=lambda: sent.append(_flood_process(port, STATE_WINDOW_S + 1.5))
-        )
-        flooder.start()
-        time.sleep(1.0)
-        flooded_hz = _state_hz(counter, STATE_WINDOW_S)
-        flooder.join()
+        phase("jogs", lambda: _jog_round_trips(session))
+        phase("state", lambda: {"state_hz": _state_hz(counter, STATE_WINDOW_S)})
+        phase("flood", lambda: _under_flood(port, counter))
         del token, subscriber
+    except Exception as exc:  # noqa: BLE001 - the start failed: every key stays null
+        errors.append(f"start: {type(exc).__name__}: {exc}")
+        failed = True
     finally:
         session.close()
         backend.terminate()
         backend.wait(10)
         log.close()
-        os.unlink(log.name)
+        if not failed:
+            os.unlink(log.name)
+    if errors:
+        out["server_error"] = "; ".join(errors)
+    return out
+
+
+def _jog_round_trips(session: zenoh.Session) -> dict[str, float]:
+    acks, refused = [], []
+    for i in range(JOGS):
+        body = {"client": CLIENT, "seq": i, "kind": "position", "frame": "world",
+                "delta": [0.0, 0.0, 0.0005 if i % 2 else -0.0005]}  # fmt: skip
+        ms, reply = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(body).encode())
+        if reply.accepted:
+            acks.append(ms)
+        other = dict(body, client="not-the-holder")
+        ms, _ = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(other).encode())
+        refused.append(ms)
+        time.sleep(1.0 / JOG_HZ)
+    if len(acks) < JOGS // 2:
+        raise RuntimeError(f"only {len(acks)} of {JOGS} jogs were accepted")
     return {
         "cmd_ack_ms_p50": statistics.median(acks),
         "cmd_ack_ms_p99": _percentile(acks, 0.99),
         "cmd_ack_rejected_ms_p50": statistics.median(refused),
         "cmd_acks_measured": len(acks),
-        "state_hz": state_hz,
-        "state_hz_under_flood": flooded_hz,
-        "flood_hz": sent[0] / (STATE_WINDOW_S + 1.5) if sent else 0.0,
     }
+
+
+def _under_flood(port: int, counter: list[int]) -> dict[str, float]:
+    sent: list[int] = []
+    errors: list[BaseException] = []
+
+    def flood_thread() -> None:
+        try:
+            sent.append(_flood_process(port, STATE_WINDOW_S + 1.5))
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+            errors.append(exc)
+
+    flooder = threading.Thread(target=flood_thread)
+    flooder.start()
+    time.sleep(1.0)
+    flooded_hz = _state_hz(counter, STATE_WINDOW_S)
+    flooder.join()
+    if errors:
+        raise errors[0]
+    return {"state_hz_under_flood": flooded_hz, "flood_hz": sent[0] / (STATE_WINDOW_S + 1.5)}
 
 
 def _flood_process(port: int, seconds: float) -> int:

@@ -7,11 +7,13 @@ measures inside the page, so that Playwright's own round trips do not count:
 - ``jog_to_state_ms_p50`` (p90 too): from a click on ``+Z`` (a DOM click, as a mouse click
   would fire it) to the page showing the new target in its applied-state line: console GUI
   event → Zenoh query → backend gate and target → ``magcap/state`` → console → websocket →
-  DOM. Target ≤ 150 ms.
+  DOM. Target ≤ 150 ms. A click whose target does not reach the page in 5 s counts in
+  ``jog_to_state_misses``, and ``ui_error`` says where it stopped.
 - ``ui_state_hz``: how many distinct states the page applies per second (its applied-state
-  line changing), target ≥ 20; ``ui_backend_state_hz`` is the backend's own publication rate
-  for comparison, and ``ui_state_hz_no_webgl`` the same count with the 3D canvas hidden: what
-  the console delivers when the browser's WebGL (software-rendered here) is not the limit.
+  line changing; the console applies only new content), target ≥ 20; ``ui_backend_state_hz``
+  is the backend's rate of new content for comparison, and ``ui_state_hz_no_webgl`` the same
+  count with the 3D canvas hidden: what the console delivers when the browser's WebGL
+  (software-rendered here) is not the limit.
 
 Without Chromium or Playwright the figures are None and ``ui_skipped`` says why.
 """
@@ -28,23 +30,28 @@ from typing import Any
 JOG_SAMPLES = 15
 RATE_WINDOW_S = 5.0
 
-# Clicks the button labelled `label`, resolves with the ms until the applied-state line shows
-# a target other than the one before the click.
+# Clicks the button labelled `label`; resolves with the ms until the applied-state line shows a
+# target other than the one before the click, or with null and what the page showed after 5 s.
 _JOG_JS = """
 async (label) => {
   const line = () => document.getElementById('magcap-applied')?.textContent ?? '';
   const target = () => line().split('target')[1] ?? '';
   const button = [...document.querySelectorAll('button')]
     .find(b => b.textContent.trim() === label);
-  const before = target();
-  return await new Promise((resolve, reject) => {
+  if (!button) return {ms: null, why: `no button ${label}`};
+  const before = target(), seqBefore = line();
+  return await new Promise((resolve) => {
     const t0 = performance.now();
     const done = () => {
-      if (target() !== before) { observer.disconnect(); resolve(performance.now() - t0); }
+      if (target() !== before) { observer.disconnect(); resolve({ms: performance.now() - t0}); }
     };
     const observer = new MutationObserver(done);
     observer.observe(document.body, {subtree: true, childList: true, characterData: true});
-    setTimeout(() => { observer.disconnect(); reject(new Error('no change in 5 s')); }, 5000);
+    setTimeout(() => {
+      observer.disconnect();
+      resolve({ms: null, why: 'no change in 5 s', disabled: button.disabled,
+               lineMoved: line() !== seqBefore, before, after: target()});
+    }, 5000);
     button.click();
   });
 }
@@ -67,13 +74,14 @@ async (ms) => {
 }
 """
 
-KEYS = (
-    "jog_to_state_ms_p50",
-    "jog_to_state_ms_p90",
-    "ui_state_hz",
-    "ui_backend_state_hz",
-    "ui_state_hz_no_webgl",
-)
+KEYS = {
+    "jog_to_state_ms_p50": "click on +Z/−Z to the new target in the page's applied state [ms]",
+    "jog_to_state_ms_p90": "the same, 90th percentile [ms]",
+    "jog_to_state_misses": "clicks whose new target did not reach the page within 5 s",
+    "ui_state_hz": "distinct states of new content the page applies per second [Hz]",
+    "ui_backend_state_hz": "state of new content the backend published meanwhile [Hz]",
+    "ui_state_hz_no_webgl": "ui_state_hz with the 3D canvas hidden [Hz]",
+}
 
 
 def _skipped(reason: str) -> dict[str, Any]:
@@ -106,32 +114,58 @@ def run() -> dict[str, Any]:
 
 
 def _measure(h: Any, browser: Any, stack: Any) -> dict[str, Any]:
+    """Every key of :data:`KEYS`; a measurement that fails leaves its keys null and says why
+    in ``ui_error`` (the others still report)."""
+    out: dict[str, Any] = dict.fromkeys(KEYS)
+    errors: list[str] = []
     page = h.open_console(browser, stack.url)
-    h.take_control(page, stack.probe)
+    tab_id = h.take_control(page, stack.probe)
     page.wait_for_timeout(1000)  # let the first plots and readouts settle
 
-    count0, t0 = stack.probe.count, time.monotonic()
-    ui_hz = page.evaluate(_RATE_JS, int(RATE_WINDOW_S * 1000))
-    backend_hz = (stack.probe.count - count0) / (time.monotonic() - t0)
+    try:
+        count0, t0 = stack.probe.count, time.monotonic()
+        ui_hz = page.evaluate(_RATE_JS, int(RATE_WINDOW_S * 1000))
+        backend_hz = (stack.probe.count - count0) / (time.monotonic() - t0)
+        out.update(ui_state_hz=round(ui_hz, 1), ui_backend_state_hz=round(backend_hz, 1))
+    except Exception as exc:  # noqa: BLE001 - reported; the jogs are measured anyway
+        errors.append(f"rate: {type(exc).__name__}: {exc}")
 
-    latencies = []
+    latencies, misses = [], []
     for k in range(JOG_SAMPLES):
         # Alternate up and down so that the capsule stays put on average.
-        latencies.append(page.evaluate(_JOG_JS, "+Z" if k % 2 == 0 else "-Z"))
+        label = "+Z" if k % 2 == 0 else "-Z"
+        target_before = stack.probe.state.target_position
+        result = page.evaluate(_JOG_JS, label)
+        if result.get("ms") is not None:
+            latencies.append(result["ms"])
+        else:
+            # Where did it stop: the backend's target (probe) says whether the jog got there.
+            moved = stack.probe.state.target_position != target_before
+            misses.append(
+                f"{label}: {result.get('why')} (button disabled: {result.get('disabled')}, "
+                f"page state moving: {result.get('lineMoved')}, backend target changed: "
+                f"{moved}, lease: {stack.probe.state.lease == tab_id})"
+            )
         page.wait_for_timeout(300)
-    latencies.sort()
-    page.evaluate(
-        "() => document.querySelectorAll('canvas').forEach(c => c.style.display = 'none')"
-    )
-    page.wait_for_timeout(500)
-    no_webgl_hz = page.evaluate(_RATE_JS, int(RATE_WINDOW_S * 1000))
-    return {
-        "jog_to_state_ms_p50": round(statistics.median(latencies), 1),
-        "jog_to_state_ms_p90": round(latencies[int(0.9 * (len(latencies) - 1))], 1),
-        "ui_state_hz": round(ui_hz, 1),
-        "ui_backend_state_hz": round(backend_hz, 1),
-        "ui_state_hz_no_webgl": round(no_webgl_hz, 1),
-    }
+    out["jog_to_state_misses"] = len(misses)
+    if misses:
+        errors.append("jog: " + "; ".join(misses))
+    if len(latencies) >= JOG_SAMPLES // 2:
+        latencies.sort()
+        out["jog_to_state_ms_p50"] = round(statistics.median(latencies), 1)
+        out["jog_to_state_ms_p90"] = round(latencies[int(0.9 * (len(latencies) - 1))], 1)
+
+    try:
+        page.evaluate(
+            "() => document.querySelectorAll('canvas').forEach(c => c.style.display = 'none')"
+        )
+        page.wait_for_timeout(500)
+        out["ui_state_hz_no_webgl"] = round(page.evaluate(_RATE_JS, int(RATE_WINDOW_S * 1000)), 1)
+    except Exception as exc:  # noqa: BLE001
+        errors.append(f"rate without WebGL: {type(exc).__name__}: {exc}")
+    if errors:
+        out["ui_error"] = "; ".join(errors)
+    return out
 
 
 if __name__ == "__main__":

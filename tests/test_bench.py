@@ -6,6 +6,10 @@ import json
 import math
 import subprocess
 import sys
+import types
+from pathlib import Path
+
+from bench import __main__ as bench_main
 
 
 def test_bench_physics_figures() -> None:
@@ -18,3 +22,33 @@ def test_bench_physics_figures() -> None:
     figures = json.loads(run.stdout)
     for key in ("dipole_force_us_p50", "actuation_jacobian_us_p50"):
         assert math.isfinite(figures[key]) and figures[key] > 0
+
+
+def test_a_failing_group_reports_null_with_its_reason_and_the_next_still_runs(
+    tmp_path: Path,
+) -> None:
+    broken = types.ModuleType("broken")
+    broken.KEYS = {"broken_ms": "a figure that cannot be measured [ms]"}
+
+    def fail() -> dict[str, float]:
+        raise RuntimeError("no change in 5 s")
+
+    broken.run = fail
+    figures = bench_main.run_group("broken", broken)
+    assert figures == {"broken_ms": None, "broken_error": "RuntimeError: no change in 5 s"}
+    figures.update(bench_main.run_group("physics", bench_main.GROUPS["physics"]))
+    assert figures["actuation_jacobian_us_p50"] > 0
+    # The table says it, and lands between the README's markers.
+    figures.update(bench_main.machine(), date="today", load_before=0.1, load_after=0.2)
+    bench_main.GROUPS["broken"] = broken
+    try:
+        table = bench_main.markdown(figures)
+    finally:
+        del bench_main.GROUPS["broken"]
+    assert "| `broken_ms` | null |" in table and "no change in 5 s" in table
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{bench_main.BEGIN}\nold table\n{bench_main.END}\noutro\n")
+    bench_main.write_readme(readme, table)
+    text = readme.read_text()
+    assert "old table" not in text and table in text
+    assert text.startswith("intro\n") and text.endswith(f"{bench_main.END}\noutro\n")
