@@ -2,8 +2,8 @@
 
 The kernels (:mod:`sim.plant.capsule_kernel`, :mod:`sim.controller.lsq_kernel`,
 :mod:`sim.magnetics.dipole_kernel`, :mod:`sim.estimation.ekf_kernel`,
-:mod:`sim.estimation.estimator_model`) compile on first call, ≈ 20 s in all on this machine, then
-load from ``__pycache__`` in ≈ 1 s. A process that must answer in real time
+:mod:`sim.estimation.estimator_model`) compile on first call, tens of seconds in all, then
+load from ``__pycache__`` much faster. A process that must answer in real time
 (the backend) calls :func:`warm_up` before it declares itself ready; ``make test`` and
 ``make run`` call ``python -m sim.warmup`` first so that the processes they start all find a
 filled cache. Running the code paths, rather than listing signatures, compiles exactly the

@@ -18,9 +18,8 @@ the ball being mutually exclusive (ρ² < 0 in (28)). Both return the force step
 exceeds r.
 
 This module checks inputs and shapes the results; the arithmetic is compiled, in
-:mod:`sim.controller.lsq_kernel` (one call per control tick: one SVD of B, one of the small AN, and
-the
-scalar Newton iteration, ≈ 12 µs for 3×6 blocks).
+:mod:`sim.controller.lsq_kernel` (one call per control tick: one SVD of B, one of the small AN,
+and the scalar Newton iteration; the bench's ``control_step_us_p50`` includes it).
 """
 
 from __future__ import annotations

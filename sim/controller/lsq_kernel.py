@@ -2,8 +2,8 @@
 
 :mod:`sim.controller.lsq` documents the method (the paper's sec. 2.2 and Hager's complete
 diagonalization) and checks the inputs; this module holds the numbers only. It is compiled
-because the controller solves one problem per tick: in CPython the ~20 numpy calls on 3×6
-blocks cost ≈ 1 µs each, about as much as the two SVDs themselves.
+because the controller solves one problem per tick: in CPython the overhead of its ~20 numpy
+calls on 3×6 blocks costs about as much as the two SVDs themselves.
 
 Status codes returned by :func:`solve_core` (mapped to ``StepStatus`` by the caller).
 """

@@ -4,7 +4,8 @@
 Jacobian,
 Joseph-form position updates) and keeps its bookkeeping (history, delayed fusion, gating
 counts); the 6×6 products live here. The filter runs several prediction and update steps per
-control tick, and in CPython each costs ~10 numpy calls of ≈ 1 µs on these small blocks.
+control tick, and in CPython each costs ~10 numpy calls whose overhead dominates on these
+small blocks.
 """
 
 from __future__ import annotations

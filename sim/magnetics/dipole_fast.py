@@ -1,7 +1,7 @@
 """Point-dipole field on one configuration, in scalar arithmetic, and the fast wrench tuple.
 
 Same physics as :func:`sim.magnetics.dipole.dipole_field` (eq. 1), on Python floats: for 3-vectors
-numpy's per-call overhead (≈1 µs per ufunc) dominates. The force (eq. 6) on the plant's hot
+numpy's per-call overhead dominates. The force (eq. 6) on the plant's hot
 path is compiled, in :func:`sim.plant.capsule_kernel.dipole_sum`. No input checks beyond the
 zero-distance
 guard: callers (sim.fields) pass validated, finite data.

@@ -1,7 +1,8 @@
 """The single-configuration linearization of :mod:`sim.magnetics.dipole`, compiled with numba.
 
 J_F (eq. 10) with f_m (eq. 8) and ĥ (eq. 7), one configuration, for the control loop: in
-CPython these 36 entries cost ≈ 7 µs of float arithmetic, compiled ≈ 0.5 µs. The batched,
+CPython these 36 entries cost an order of magnitude more float arithmetic time than compiled
+(the bench's ``actuation_jacobian_us_p50``). The batched,
 documented derivation is :func:`sim.magnetics.dipole.actuation_jacobian`; tests hold the two equal.
 """
 

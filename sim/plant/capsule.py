@@ -29,9 +29,9 @@ split into substeps so that ω_n·dt_sub ≤ 0.3, ω_n² estimated from the last
 (μ0 ‖m_c‖ ‖H‖ / J for the alignment, 4 ‖f_m‖ / (‖p‖ M) for the translation).
 
 The step itself is compiled (:mod:`sim.plant.capsule_kernel`): with the DIPOLE and DISTORTED fields
-(sums of point dipoles) a call of :meth:`CapsulePlant.step` runs all its steps in the kernel,
-≈ 0.3 µs a step plus ≈ 3 µs a call; with CYLINDER (magpylib) each substep goes back to Python
-for the field, ≈ 140 µs a step (``tests/plant/test_capsule.py::test_step_speed``, this machine).
+(sums of point dipoles) a call of :meth:`CapsulePlant.step` runs all its steps in the kernel;
+with CYLINDER (magpylib) each substep goes back to Python for the field, far slower (the bench's
+``sim_realtime_factor`` and ``sim_realtime_factor_cylinder`` compare the two).
 """
 
 from __future__ import annotations

@@ -3,9 +3,10 @@ a time.
 
 Everything here is scalar arithmetic compiled by numba (``cache=True``: compiled once per
 machine, then loaded from ``__pycache__``). The plant steps at ≥ 1 kHz and, in CPython, this
-arithmetic cost ≈ 8 µs a step; compiled it costs ≈ 0.2 µs, which is what lets a simulation run
-many times faster than real time. :mod:`sim.plant.capsule` documents the model and the scheme; the
-comments here say which part of it a block implements.
+scalar arithmetic would cost tens of times what it costs compiled, which is what lets a
+simulation run many times faster than real time (the bench's ``sim_realtime_factor``).
+:mod:`sim.plant.capsule` documents the model and the scheme; the comments here say which part
+of it a block implements.
 
 Data layout (float64 arrays, built by :class:`sim.plant.capsule.CapsulePlant`):
 

@@ -3,7 +3,7 @@
 Field: magpylib's core solution for an axially magnetized cylinder (Derby & Olbert,
 Am. J. Phys. 78(3), 2010), ``magpylib.core.magnet_cylinder_axial_Bfield``, called directly on the
 points expressed in the magnet's cylindrical coordinates: the object interface
-(``magpy.magnet.Cylinder(...).getH``) costs ≈ 0.5 ms per call in bookkeeping alone.
+(``magpy.magnet.Cylinder(...).getH``) costs far more per call in bookkeeping than the field.
 
 Polarization: along the dipole, of magnitude J = μ0 ‖m_a‖ / V with V = π (d/2)² h, so that the
 cylinder's moment equals the paper's ‖m_a‖ = 26.2 A·m² exactly (a uniformly magnetized body has
@@ -14,9 +14,10 @@ moment and the grade agree; matching the moment keeps the far field identical to
 Force and torque on the capsule dipole m_c at p_c: f = μ0 ∇(m_c·H) (H is curl-free outside the
 magnet, so this equals μ0 (m_c·∇) H, eq. 6), by central differences of H with step
 ``fd_step_m`` (default 0.1 mm: truncation error ≈ (h/‖p‖)² ~ 1e-6 relative at ‖p‖ ≥ 0.1 m, round-off
-≈ 1e-11); τ = μ0 m_c × H(p_c). Cost: 7 field points per capsule configuration, ≈ 110 µs for one
-configuration (numpy and magpylib call overhead), ≈ 3 µs per configuration batched by thousands.
-A plant at 1 kHz with this field runs at ≈ 8× real time, against ≈ 100× with the dipole.
+≈ 1e-11); τ = μ0 m_c × H(p_c). Cost: 7 field points per capsule configuration, dominated by
+numpy's and magpylib's call overhead for one configuration (cheap per configuration when
+batched by thousands). A plant at 1 kHz with this field runs several times slower than with the
+dipole: the bench's ``sim_realtime_factor_cylinder`` against ``sim_realtime_factor``.
 """
 
 from __future__ import annotations

@@ -48,8 +48,9 @@ paper sees the largest error there.
 Frames and units: world frame (the arm's base, z up); positions [m]; H [A/m]; moments [A·m²];
 forces [N]; torques [N·m].
 
-Cost of :meth:`TruthField.force_torque_fast` (one configuration): ≈ 1 µs (DIPOLE), ≈ 3 µs
-(DISTORTED), ≈ 110 µs (CYLINDER, 7 magpylib field points for the central differences).
+Cost of :meth:`TruthField.force_torque_fast` (one configuration): DIPOLE and DISTORTED are
+compiled sums of point dipoles; CYLINDER evaluates 7 magpylib field points (central
+differences), far dearer (the bench's ``sim_realtime_factor_cylinder``).
 """
 
 from __future__ import annotations
