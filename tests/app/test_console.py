@@ -68,6 +68,9 @@ def test_a_hold_is_refreshed_by_the_console_until_released(setup) -> None:
     held = [c for c in jogs(backend) if c.hold]
     assert len(held) >= 5, "refreshes should come every 0.1 s, browser ticks or not"
     assert all(c.delta == jog.held_delta(UP, 0.001) for c in held)
+    # A refresh queued before the release is sent or dropped within its expiry; after that,
+    # nothing more comes.
+    time.sleep(proto.HOLD_TIMEOUT_S)
     n = len(jogs(backend))
     time.sleep(0.4)
     assert len(jogs(backend)) == n, "no refresh after the release"
