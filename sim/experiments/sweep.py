@@ -7,12 +7,12 @@ from a fresh simulation). Outputs: ``results.csv``, ``results.json``, ``summary.
 errors per factor level and per grid cell) and ``factors.png`` (mean error against each
 factor, one line per maneuver).
 
-Executors: ``local`` (default) runs on this machine's cores (``ProcessPoolExecutor``,
-``--workers``). ``dask`` and ``ray`` run the same sweep on a cluster: ``--executor dask
---address tcp://scheduler:8786`` (``pip install "dask[distributed]"``) or ``--executor ray
---address ray://head:10001`` (``pip install "ray[default]"``); without ``--address`` they start
-a local cluster of ``--workers`` processes. The cluster's workers need this project
-importable (same code and parameter files). The packages are imported only when asked for.
+Executors (:mod:`sim.experiments.executor`): ``local`` (default) runs on ``--workers`` processes
+of this machine; ``--executor dask`` runs the same sweep on Dask distributed, on the scheduler
+at ``--address tcp://host:8786`` or, without one, on a local cluster of ``--workers`` processes
+(127.0.0.1 only). Each worker compiles or loads the numba kernels once
+(:func:`sim.warmup.warm_up`) before its first run. The per-run metrics do not depend on the
+executor (seeded runs, one thread per worker); ``wall_seconds`` and ``realtime_factor`` do.
 
 The full grid is 3·3·3·2·seeds·2 runs; the cylinder field makes the plant ~7× slower. ``--quick``
 runs a tiny grid with short maneuvers; ``--rates``, ``--noise-mm``, ``--fields``,
@@ -29,15 +29,20 @@ import json
 import math
 import sys
 import time
-import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
-from sim.errors import ExecutorUnavailableError
+from sim.experiments.executor import (
+    ExecutorConfig,
+    ExecutorError,
+    Outcome,
+    add_executor_arguments,
+    executor_config,
+    run_all,
+)
 from sim.plant.fields import FieldModel
 
 FACTORS = ("localization_hz", "noise_mm", "field", "control_hz")
@@ -96,33 +101,39 @@ class RunSpec:
         return _FIELD_COST.get(self.field, 1.0) * (0.3 if self.short else 1.0)
 
 
-def run_one(spec: RunSpec) -> dict:
-    """Run one spec in a fresh simulation; a failing run is reported, not raised."""
+def run_one(spec: RunSpec) -> dict[str, float]:
+    """Run one spec in a fresh simulation; its metrics (:data:`METRIC_COLUMNS`). May raise."""
     from sim.experiments.log import run_metrics
     from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
     from sim.scenario.presets import make_maneuver
 
-    row: dict = asdict(spec)
-    try:
-        settings = RunSettings(
-            localization_hz=spec.localization_hz,
-            noise_std_m=spec.noise_mm / 1e3,
-            field_model=FieldModel(spec.field),
-            seed=spec.seed,
-            control_rate_hz=spec.control_hz,
-            settle_s=spec.settle_s,
-        )
-        sim = simulation_for(settings)
-        kwargs = MANEUVER_KWARGS[spec.maneuver]["short" if spec.short else "full"]
-        maneuver = make_maneuver(spec.maneuver, sim.arm, sim.params, **kwargs)
-        log, wall = run_maneuver(sim, maneuver, settings)
-        metrics = run_metrics(log, wall)
-        row.update({k: metrics[k] for k in METRIC_COLUMNS})
+    settings = RunSettings(
+        localization_hz=spec.localization_hz,
+        noise_std_m=spec.noise_mm / 1e3,
+        field_model=FieldModel(spec.field),
+        seed=spec.seed,
+        control_rate_hz=spec.control_hz,
+        settle_s=spec.settle_s,
+    )
+    sim = simulation_for(settings)
+    kwargs = MANEUVER_KWARGS[spec.maneuver]["short" if spec.short else "full"]
+    maneuver = make_maneuver(spec.maneuver, sim.arm, sim.params, **kwargs)
+    log, wall = run_maneuver(sim, maneuver, settings)
+    metrics = run_metrics(log, wall)
+    return {k: metrics[k] for k in METRIC_COLUMNS}
+
+
+def result_row(outcome: Outcome[RunSpec]) -> dict:
+    """One row: the spec's fields, its metrics (NaN if it failed), ``error`` and ``worker``."""
+    row: dict = asdict(outcome.spec)
+    row["worker"] = outcome.worker  # host:pid of the process that ran it
+    if outcome.ok:
+        row.update(outcome.value)
         row["error"] = ""
-    except Exception as exc:  # one diverging run must not end the sweep
+    else:  # one diverging run does not end the sweep
         row.update({k: math.nan for k in METRIC_COLUMNS})
-        row["error"] = f"{type(exc).__name__}: {exc}"
-        row["traceback"] = traceback.format_exc(limit=5)
+        row["error"] = str(outcome.failure)
+        row["traceback"] = outcome.failure.traceback
     return row
 
 
@@ -142,128 +153,20 @@ def grid_specs(levels: dict[str, tuple], seeds: int, settle_s: float, short: boo
     return sorted(specs, key=lambda s: -s.cost)  # longest first: no straggler at the end
 
 
-class ProgressBar:
-    """A one-line bar on ``stream``: runs done of total, percent, elapsed and time left.
-
-    On a terminal the line is redrawn in place; otherwise (a log, a pipe) each update is a
-    new line. The time left is the elapsed time scaled by the remaining share of the work,
-    weighted by each run's expected cost.
-    """
-
-    def __init__(self, total: int, total_cost: float, stream: TextIO = sys.stderr, width=28):
-        self.total, self.total_cost = total, max(total_cost, 1e-9)
-        self.stream, self.width = stream, width
-        self.done, self.done_cost = 0, 0.0
-        self.start = time.perf_counter()
-        self._tty = bool(getattr(stream, "isatty", lambda: False)())
-
-    def advance(self, cost: float = 1.0) -> None:
-        self.done += 1
-        self.done_cost += cost
-        self.draw()
-
-    def line(self) -> str:
-        frac = self.done / self.total if self.total else 1.0
-        elapsed = time.perf_counter() - self.start
-        work = min(1.0, self.done_cost / self.total_cost)
-        left = elapsed * (1.0 - work) / work if work > 0 else math.nan
-        filled = int(round(frac * self.width))
-        bar = "#" * filled + "." * (self.width - filled)
-        return (
-            f"[{bar}] {self.done}/{self.total} runs {100 * frac:5.1f}% "
-            f"elapsed {_clock(elapsed)} left {_clock(left)}"
-        )
-
-    def draw(self) -> None:
-        end = "\n" if (not self._tty or self.done == self.total) else ""
-        self.stream.write(("\r" if self._tty else "") + self.line() + end)
-        self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "--:--"
-    m, s = divmod(int(round(seconds)), 60)
-    h, m = divmod(m, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
-
-
-def _run_local(specs, workers: int, bar: ProgressBar) -> list[dict]:
-    if workers == 1:
-        rows = []
-        for spec in specs:
-            rows.append(run_one(spec))
-            bar.advance(spec.cost)
-        return rows
-    rows = []
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_one, s): s for s in specs}
-        for fut in as_completed(futures):
-            rows.append(fut.result())
-            bar.advance(futures[fut].cost)
-    return rows
-
-
-def _run_dask(specs, workers: int, address: str | None, bar: ProgressBar) -> list[dict]:
-    try:
-        from dask.distributed import Client, LocalCluster
-        from dask.distributed import as_completed as dask_completed
-    except ImportError as exc:
-        raise ExecutorUnavailableError("dask", 'pip install "dask[distributed]"') from exc
-    cluster = None if address else LocalCluster(n_workers=workers, threads_per_worker=1)
-    client = Client(address or cluster)
-    try:
-        futures = {client.submit(run_one, s, pure=False): s for s in specs}
-        rows = []
-        for fut in dask_completed(list(futures)):
-            rows.append(fut.result())
-            bar.advance(futures[fut].cost)
-        return rows
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
-def _run_ray(specs, workers: int, address: str | None, bar: ProgressBar) -> list[dict]:
-    try:
-        import ray
-    except ImportError as exc:
-        raise ExecutorUnavailableError("ray", 'pip install "ray[default]"') from exc
-    ray.init(address=address) if address else ray.init(num_cpus=workers)
-    try:
-        remote = ray.remote(num_cpus=1)(run_one)
-        pending = {remote.remote(s): s for s in specs}
-        rows = []
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                rows.append(ray.get(ref))
-                bar.advance(pending.pop(ref).cost)
-        return rows
-    finally:
-        ray.shutdown()
-
-
 def run_sweep(
-    specs: list[RunSpec],
-    *,
-    workers: int = 2,
-    executor: str = "local",
-    address: str | None = None,
-    stream: TextIO = sys.stderr,
+    specs: list[RunSpec], config: ExecutorConfig | None = None, *, stream: TextIO | None = None
 ) -> list[dict]:
-    """Run every spec (in parallel), showing progress on ``stream``; rows in grid order."""
-    bar = ProgressBar(len(specs), sum(s.cost for s in specs), stream)
-    bar.draw()
-    if executor == "dask":
-        rows = _run_dask(specs, workers, address, bar)
-    elif executor == "ray":
-        rows = _run_ray(specs, workers, address, bar)
-    else:
-        rows = _run_local(specs, workers, bar)
+    """Run every spec on the executor of ``config``, progress on ``stream``; rows in grid order.
+
+    Raises :class:`~sim.experiments.executor.ExecutorError` if the executor cannot run.
+    """
+    from sim.warmup import warm_up
+
+    outcomes = run_all(
+        run_one, specs, config, cost=lambda s: s.cost, worker_setup=warm_up, stream=stream
+    )
     key = ("maneuver", "field", "localization_hz", "noise_mm", "control_hz", "seed")
-    return sorted(rows, key=lambda r: tuple(r[k] for k in key))
+    return sorted((result_row(o) for o in outcomes), key=lambda r: tuple(r[k] for k in key))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -286,7 +189,7 @@ def factor_table(rows: list[dict], factor: str, metric: str = "position_error_mm
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    cols = [*RunSpec.__dataclass_fields__, *METRIC_COLUMNS, "error"]
+    cols = [*RunSpec.__dataclass_fields__, *METRIC_COLUMNS, "error", "worker"]
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
         writer.writeheader()
@@ -433,7 +336,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--seeds", type=int, default=3, help="seeds per grid cell (default 3)")
-    p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     p.add_argument("--quick", action="store_true", help="tiny grid, short maneuvers, 1 seed")
     p.add_argument("--short", action="store_true", help="shortened maneuvers (~15 s)")
     p.add_argument("--rates", type=_list(float), help="localization rates [Hz], e.g. 30,90")
@@ -443,8 +345,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--control-hz", type=_list(float), help="control rates [Hz], e.g. 25,50")
     p.add_argument("--maneuvers", type=_list(str, set(MANEUVERS)), help="rcm,raster")
     p.add_argument("--settle-s", type=float, default=None, help="settling time (20 s; quick 8)")
-    p.add_argument("--executor", choices=["local", "dask", "ray"], default="local")
-    p.add_argument("--address", default=None, help="dask scheduler / ray cluster address")
+    add_executor_arguments(p)
     return p
 
 
@@ -453,10 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 1 <= args.seeds <= 1000:
         parser.error(f"--seeds must be in [1, 1000], got {args.seeds}")
-    if not 1 <= args.workers <= 512:
-        parser.error(f"--workers must be in [1, 512], got {args.workers}")
-    if args.address and args.executor == "local":
-        parser.error("--address needs --executor dask or ray")
+    config = executor_config(args, parser)
     levels = dict(QUICK if args.quick else FULL)
     seeds = 1 if args.quick and args.seeds == 3 else args.seeds
     for name, value in (
@@ -483,8 +381,8 @@ def main(argv: list[str] | None = None) -> int:
     specs = grid_specs(levels, seeds, settle, short=args.quick or args.short)
     start = time.perf_counter()
     try:
-        rows = run_sweep(specs, workers=args.workers, executor=args.executor, address=args.address)
-    except ExecutorUnavailableError as exc:
+        rows = run_sweep(specs, config)
+    except ExecutorError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     wall = time.perf_counter() - start
     write_outputs(args.out, rows, levels, seeds, wall)
