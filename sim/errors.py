@@ -63,14 +63,6 @@ class ParameterFileError(MagcapError):
         super().__init__(f"{path}: {problem}")
 
 
-class ExecutorUnavailableError(MagcapError, RuntimeError):
-    """A sweep executor that is not installed (Dask, Ray); carries the install command."""
-
-    def __init__(self, name: str, install: str) -> None:
-        self.name, self.install = name, install
-        super().__init__(f"--executor {name} needs the {name!r} package, not installed: {install}")
-
-
 class ProtocolError(MagcapError, ValueError):
     """A payload or key is not a valid message: the only error the wire decoders raise.
 
