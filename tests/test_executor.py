@@ -9,8 +9,10 @@ from __future__ import annotations
 import io
 import os
 import socket
+import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
@@ -189,3 +191,46 @@ def test_progress_bar_counts_to_100_percent() -> None:
     assert len(lines) == 4  # not a terminal: one line per update
     assert "1/4 runs" in lines[0] and "25.0%" in lines[0]
     assert "4/4 runs" in lines[-1] and "100.0%" in lines[-1] and "left 0:00" in lines[-1]
+
+
+def _write_package(root: Path, answer: int) -> None:
+    (root / "sweepjob").mkdir(parents=True)
+    (root / "sweepjob" / "__init__.py").write_text(
+        f"def answer(spec):\n    return {answer}\n", encoding="utf-8"
+    )
+
+
+def test_workers_without_the_code_or_with_other_code_are_refused(tmp_path: Path) -> None:
+    theirs, ours = tmp_path / "theirs", tmp_path / "ours"
+    _write_package(theirs, 1)
+    _write_package(ours, 2)
+    sys.path.insert(0, str(theirs))  # the workers spawn with this path: their copy
+    try:
+        with loopback_cluster(1) as other:
+            sys.path.remove(str(theirs))
+            config = ExecutorConfig(ExecutorKind.DASK, address=other.scheduler_address)
+            with pytest.raises(ExecutorError, match="cannot import"):  # no such module there
+                run_all(function_only_here(tmp_path), [Job(0)], config, stream=io.StringIO())
+            sys.path.insert(0, str(ours))  # this process: our copy, same name, other code
+            import sweepjob
+
+            with pytest.raises(ExecutorError, match="run other code") as err:
+                run_all(sweepjob.answer, [Job(0)], config, stream=io.StringIO())
+            assert err.value.address == other.scheduler_address
+    finally:
+        for p in (str(theirs), str(ours)):
+            while p in sys.path:
+                sys.path.remove(p)
+        sys.modules.pop("sweepjob", None)
+        sys.modules.pop("onlyhere", None)
+
+
+def function_only_here(root: Path):
+    """A run function from a module only this process can import."""
+    (root / "here").mkdir()
+    (root / "here" / "onlyhere.py").write_text("def run(spec):\n    return 0\n", encoding="utf-8")
+    sys.path.insert(0, str(root / "here"))
+    import onlyhere
+
+    sys.path.remove(str(root / "here"))
+    return onlyhere.run

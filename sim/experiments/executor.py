@@ -33,8 +33,11 @@ are set in this process while it spawns them, then restored). Workers started by
 (``--address``) are limited at run time as well (``numba.set_num_threads(1)`` and threadpoolctl's
 BLAS/OpenMP limit), but should be started with ``--nthreads 1`` and those variables (Dask's own
 nanny sets the last three). Every worker must import this project (same code and parameter
-files, e.g. the same checkout on ``PYTHONPATH``); :func:`run_all` checks that on a cluster
-before submitting and raises :class:`ExecutorError` if not. numba caches compiled kernels next
+files, e.g. the same checkout on ``PYTHONPATH``): before it submits to a cluster,
+:func:`run_all` has every worker present import ``fn`` and hash the ``*.py`` files of the
+package that defines it (:func:`code_fingerprint`), and raises :class:`ExecutorError` if a
+worker cannot import it or runs other code (say, another checkout installed in its
+environment). numba caches compiled kernels next
 to their sources (``__pycache__``); on a read-only checkout point ``NUMBA_CACHE_DIR`` somewhere
 writable.
 
@@ -46,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import math
 import multiprocessing
 import os
@@ -58,6 +62,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from enum import StrEnum
+from pathlib import Path
 from typing import Any, Generic, TextIO, TypeVar
 
 from sim.errors import MagcapError, OutOfRangeError
@@ -287,9 +292,26 @@ def _call(
     return _Returned(value, None, time.perf_counter() - start, _worker_name(), setup_s)
 
 
-def _importable() -> str:
-    """Run on every cluster worker first: a worker that can unpickle it imports this project."""
-    return _worker_name()
+def code_fingerprint(fn: Callable) -> str:
+    """SHA-256 of the ``*.py`` files of the top-level package that defines ``fn``.
+
+    Paths (relative to the package) and contents enter the hash, so two checkouts of the same
+    code agree wherever they live.
+    """
+    top = sys.modules[fn.__module__.partition(".")[0]]
+    roots = [Path(p) for p in getattr(top, "__path__", [])] or [Path(top.__file__)]
+    digest = hashlib.sha256()
+    for root in roots:
+        files = sorted(root.rglob("*.py")) if root.is_dir() else [root]
+        for path in files:
+            digest.update(path.relative_to(root.parent).as_posix().encode() + b"\0")
+            digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def _worker_code(fn: Callable) -> str:
+    """Run on every cluster worker first: unpickling ``fn`` imports its module there."""
+    return code_fingerprint(fn)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -361,7 +383,7 @@ def _run_dask(fn, specs, order, setup, config: ExecutorConfig, report) -> None:
             )
         except (OSError, TimeoutError) as exc:
             raise ExecutorError(config.kind, config.address, f"no scheduler: {exc}") from exc
-        _check_workers(client, config)
+        _check_workers(client, config, fn)
         futures = {
             client.submit(_call, fn, specs[i], setup, pure=False, priority=len(order) - rank): i
             for rank, i in enumerate(order)
@@ -374,21 +396,30 @@ def _run_dask(fn, specs, order, setup, config: ExecutorConfig, report) -> None:
                 report(i, _lost(i, specs[i], "lost on the cluster", exc))
 
 
-def _check_workers(client, config: ExecutorConfig) -> None:
-    """Fail fast if the cluster has no worker or its workers cannot import this project."""
+def _check_workers(client, config: ExecutorConfig, fn: Callable) -> None:
+    """Fail fast unless the cluster's workers import ``fn`` from the same code as this process."""
     try:
         client.wait_for_workers(1, timeout=config.connect_timeout_s)
     except TimeoutError as exc:
         raise ExecutorError(config.kind, config.address, "no worker joined the cluster") from exc
     try:
-        client.run(_importable)
+        theirs = client.run(_worker_code, fn)
     except Exception as exc:
         raise ExecutorError(
             config.kind,
             config.address,
-            f"a worker cannot import this project ({type(exc).__name__}: {exc}); every worker "
-            "needs the same checkout importable (PYTHONPATH or an installed package)",
+            f"a worker cannot import {fn.__module__} ({type(exc).__name__}: {exc}); every "
+            "worker needs the same checkout importable (PYTHONPATH or an installed package)",
         ) from exc
+    ours = code_fingerprint(fn)
+    other = sorted(worker for worker, code in theirs.items() if code != ours)
+    if other:
+        raise ExecutorError(
+            config.kind,
+            config.address,
+            f"workers {other} run other code than this process (the {fn.__module__} package's "
+            "files differ): results would mix versions; start them from this checkout",
+        )
 
 
 def run_all(
