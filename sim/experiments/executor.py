@@ -43,6 +43,22 @@ writable.
 
 The command-line pieces (:func:`add_executor_arguments`, :func:`executor_config`) give every
 sweep the same ``--executor``, ``--address``, ``--workers`` and ``--connect-timeout-s`` options.
+A new sweep needs no executor code of its own::
+
+    add_executor_arguments(parser)
+    args = parser.parse_args(argv)
+    config = executor_config(args, parser)  # a bad combination exits with the usage message
+    try:
+        outcomes = run_all(run_exam, specs, config, cost=cost_of, worker_setup=warm_up)
+    except ExecutorError as exc:  # no scheduler, workers without this code
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    rows = [row_of(o) for o in outcomes]  # o.spec, o.value or o.failure, o.worker
+
+A worker process that dies during a run (a crash, not an exception) is handled by each
+executor's own means: Dask reschedules the run on another worker and reports it failed
+(``KilledWorker``) once it has killed ``distributed.scheduler.allowed-failures`` + 1 workers; a
+local pool cannot tell which run killed it, so every run not yet finished in it is reported
+failed ("worker process lost"), the finished ones kept.
 """
 
 from __future__ import annotations
