@@ -7,6 +7,7 @@ test starts and passes by address), all on 127.0.0.1.
 from __future__ import annotations
 
 import io
+import math
 import os
 import socket
 import sys
@@ -37,6 +38,14 @@ def square(job: Job) -> int:
     if job.n == 3:
         raise ValueError(f"bad job {job.n}")
     time.sleep(0.05)
+    return job.n * job.n
+
+
+def crash_or_square(job: Job) -> int:
+    """Job 99 ends its worker process outright (as a segfault would): no exception to catch."""
+    if job.n == 99:
+        os._exit(3)
+    time.sleep(0.3)
     return job.n * job.n
 
 
@@ -148,6 +157,35 @@ def test_workers_run_one_thread_and_set_up_once(kind: str, cluster) -> None:
         assert all(v["numba_env"] == "1" and v["numba_config"] == 1 for v in seen)
         assert all(v["openblas_env"] == "1" for v in seen)
     assert {k: os.environ.get(k) for k in before} == before  # this process's own left as it was
+
+
+def test_a_run_that_kills_its_dask_worker_is_reported_with_its_spec() -> None:
+    import dask
+
+    # Fail a run at its first dead worker (default: after 4 deaths). A run the scheduler had
+    # already queued on that worker counts the death too, so it may fail alongside.
+    jobs = [Job(0), Job(99), Job(1), Job(2), Job(4)]
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 0}),
+        loopback_cluster(2) as c,
+    ):
+        config = ExecutorConfig(ExecutorKind.DASK, address=c.scheduler_address)
+        outcomes = run_all(crash_or_square, jobs, config, stream=io.StringIO())
+    assert [o.spec for o in outcomes] == jobs
+    assert not outcomes[1].ok and math.isnan(outcomes[1].wall_s)
+    assert {o.failure.error_type for o in outcomes if not o.ok} == {"KilledWorker"}
+    assert sum(o.ok for o in outcomes) >= 2  # the surviving worker's runs
+    assert all(o.value == o.spec.n**2 for o in outcomes if o.ok)
+
+
+def test_a_run_that_kills_its_local_worker_loses_only_unfinished_runs() -> None:
+    jobs = [Job(0), Job(1), Job(99), Job(2)]
+    stream = io.StringIO()
+    outcomes = run_all(crash_or_square, jobs, ExecutorConfig(workers=2), stream=stream)
+    assert [o.spec for o in outcomes] == jobs  # every run has its outcome, none raised
+    assert not outcomes[2].ok and "worker process lost" in outcomes[2].failure.message
+    assert all(o.value == o.spec.n**2 for o in outcomes if o.ok)
+    assert "run 2 failed: Job(n=99)" in stream.getvalue()
 
 
 def test_own_cluster_listens_on_loopback_only() -> None:

@@ -56,7 +56,8 @@ A new sweep needs no executor code of its own::
 
 A worker process that dies during a run (a crash, not an exception) is handled by each
 executor's own means: Dask reschedules the run on another worker and reports it failed
-(``KilledWorker``) once it has killed ``distributed.scheduler.allowed-failures`` + 1 workers; a
+(``KilledWorker``) once it has killed ``distributed.scheduler.allowed-failures`` + 1 workers (a
+run queued on a dying worker counts that death too); a
 local pool cannot tell which run killed it, so every run not yet finished in it is reported
 failed ("worker process lost"), the finished ones kept.
 """
