@@ -17,14 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from sim.errors import OutOfRangeError
-from sim.experiments.executor import (
-    ExecutorConfig,
-    ExecutorError,
-    ExecutorKind,
-    ProgressBar,
-    run_all,
-)
+from sim.errors import InvalidInputError, OutOfRangeError
+from sim.experiments.executor import ExecutorConfig, ExecutorError, ExecutorKind, run_all
 from tests.dask_harness import loopback_cluster, worker_pids
 
 
@@ -212,6 +206,9 @@ def test_no_scheduler_at_the_address_is_a_typed_error() -> None:
         ({"workers": 513}, "workers"),
         ({"address": "tcp://127.0.0.1:8786"}, "address"),  # an address needs dask
         ({"kind": "dask", "connect_timeout_s": 0.0}, "connect_timeout_s"),
+        ({"kind": "dask", "address": "127.0.0.1"}, "address"),  # no port
+        ({"kind": "dask", "address": "tcp://127.0.0.1:port"}, "address"),
+        ({"kind": "dask", "address": "ray://127.0.0.1:10001"}, "address"),  # not Dask's
     ],
 )
 def test_config_refuses_bad_values(kwargs: dict, argument: str) -> None:
@@ -220,15 +217,13 @@ def test_config_refuses_bad_values(kwargs: dict, argument: str) -> None:
     assert err.value.argument == argument
 
 
-def test_progress_bar_counts_to_100_percent() -> None:
-    stream = io.StringIO()
-    bar = ProgressBar(4, total_cost=10.0, stream=stream)
-    for cost in (7.0, 1.0, 1.0, 1.0):
-        bar.advance(cost)
-    lines = stream.getvalue().splitlines()
-    assert len(lines) == 4  # not a terminal: one line per update
-    assert "1/4 runs" in lines[0] and "25.0%" in lines[0]
-    assert "4/4 runs" in lines[-1] and "100.0%" in lines[-1] and "left 0:00" in lines[-1]
+def test_a_function_workers_cannot_find_by_name_is_refused() -> None:
+    with pytest.raises(InvalidInputError) as err:
+        run_all(lambda job: job.n, [Job(0)], ExecutorConfig(workers=2), stream=io.StringIO())
+    assert err.value.argument == "fn"
+    with pytest.raises(InvalidInputError) as err:
+        run_all(square, [Job(0)], worker_setup=lambda: None, stream=io.StringIO())
+    assert err.value.argument == "worker_setup"
 
 
 def _write_package(root: Path, answer: int) -> None:

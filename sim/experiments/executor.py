@@ -70,6 +70,7 @@ import hashlib
 import math
 import multiprocessing
 import os
+import pickle
 import socket
 import sys
 import threading
@@ -77,12 +78,14 @@ import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Any, Generic, TextIO, TypeVar
 
-from sim.errors import MagcapError, OutOfRangeError
+from sim.errors import InvalidInputError, MagcapError, OutOfRangeError
+from sim.experiments.progress import ProgressBar
 
 S = TypeVar("S")
 
@@ -143,8 +146,22 @@ class ExecutorConfig:
             raise OutOfRangeError("workers", self.workers, f"an integer in [1, {MAX_WORKERS}]")
         if self.address is not None and self.kind is not ExecutorKind.DASK:
             raise OutOfRangeError("address", self.address, "no address with --executor local")
+        if self.address is not None:
+            _check_address(self.address)
         if not self.connect_timeout_s > 0:
             raise OutOfRangeError("connect_timeout_s", self.connect_timeout_s, "> 0 s")
+
+
+def _check_address(address: str) -> None:
+    """A scheduler address Dask can parse: ``[scheme://]host:port`` with a known scheme."""
+    from distributed.comm import get_address_host_port, parse_address
+    from distributed.comm.registry import get_backend
+
+    try:
+        get_backend(parse_address(address)[0])
+        get_address_host_port(address)
+    except ValueError as exc:
+        raise OutOfRangeError("address", address, f"a scheduler address ({exc})") from exc
 
 
 @dataclass(frozen=True)
@@ -184,61 +201,6 @@ class Outcome(Generic[S]):
     @property
     def ok(self) -> bool:
         return self.failure is None
-
-
-class ProgressBar:
-    """A one-line bar on ``stream``: runs done of total, percent, elapsed and time left.
-
-    On a terminal the line is redrawn in place; otherwise (a log, a pipe) each update is a
-    new line. The time left is the elapsed time scaled by the remaining share of the work,
-    weighted by each run's expected cost.
-    """
-
-    def __init__(
-        self, total: int, total_cost: float, stream: TextIO | None = None, width=28, unit="runs"
-    ):
-        self.total, self.total_cost = total, max(total_cost, 1e-9)
-        self.stream, self.width, self.unit = stream or sys.stderr, width, unit
-        self.done, self.done_cost = 0, 0.0
-        self.start = time.perf_counter()
-        self._tty = bool(getattr(stream, "isatty", lambda: False)())
-
-    def advance(self, cost: float = 1.0) -> None:
-        self.done += 1
-        self.done_cost += cost
-        self.draw()
-
-    def line(self) -> str:
-        frac = self.done / self.total if self.total else 1.0
-        elapsed = time.perf_counter() - self.start
-        work = min(1.0, self.done_cost / self.total_cost)
-        left = elapsed * (1.0 - work) / work if work > 0 else math.nan
-        filled = int(round(frac * self.width))
-        bar = "#" * filled + "." * (self.width - filled)
-        return (
-            f"[{bar}] {self.done}/{self.total} {self.unit} {100 * frac:5.1f}% "
-            f"elapsed {_clock(elapsed)} left {_clock(left)}"
-        )
-
-    def draw(self) -> None:
-        end = "\n" if (not self._tty or self.done == self.total) else ""
-        self.stream.write(("\r" if self._tty else "") + self.line() + end)
-        self.stream.flush()
-
-    def note(self, text: str) -> None:
-        """A line above the bar (e.g. a failed run), then the bar again."""
-        self.stream.write(("\r\x1b[K" if self._tty else "") + text + "\n")
-        if self._tty:
-            self.draw()
-        self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "--:--"
-    m, s = divmod(int(round(seconds)), 60)
-    h, m = divmod(m, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -368,8 +330,10 @@ def _run_local(fn, specs, order, setup, workers: int, report) -> None:
             i = futures[fut]
             try:
                 report(i, fut.result())
-            except Exception as exc:  # the worker process died (BrokenProcessPool) or pickling
+            except BrokenProcessPool as exc:  # a worker process died: the pool is gone
                 report(i, _lost(i, specs[i], "worker process lost", exc))
+            except Exception as exc:  # the spec or the returned value could not be pickled
+                report(i, _lost(i, specs[i], "could not pass to or from the worker", exc))
 
 
 def _run_dask(fn, specs, order, setup, config: ExecutorConfig, report) -> None:
@@ -398,7 +362,7 @@ def _run_dask(fn, specs, order, setup, config: ExecutorConfig, report) -> None:
             client = stack.enter_context(
                 Client(target, timeout=config.connect_timeout_s, set_as_default=False)
             )
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError) as exc:  # refused, timed out
             raise ExecutorError(config.kind, config.address, f"no scheduler: {exc}") from exc
         _check_workers(client, config, fn)
         futures = {
@@ -439,6 +403,14 @@ def _check_workers(client, config: ExecutorConfig, fn: Callable) -> None:
         )
 
 
+def _check_picklable(name: str, fn: Callable) -> None:
+    """Workers find ``fn`` by its module and name: a lambda or a local function cannot go."""
+    try:
+        pickle.dumps(fn)
+    except (pickle.PicklingError, AttributeError, TypeError) as exc:
+        raise InvalidInputError(name, fn, "a module-level function (picklable by name)") from exc
+
+
 def run_all(
     fn: Callable[[S], Any],
     specs: Sequence[S],
@@ -457,6 +429,11 @@ def run_all(
     """
     config = config or ExecutorConfig()
     specs = list(specs)
+    _check_picklable("fn", fn)
+    if worker_setup is not None:
+        _check_picklable("worker_setup", worker_setup)
+    if not specs:
+        return []
     costs = [float(cost(s)) if cost else 1.0 for s in specs]
     order = sorted(range(len(specs)), key=lambda i: -costs[i])  # stable: ties keep their order
     outcomes: list[Outcome | None] = [None] * len(specs)
@@ -472,8 +449,6 @@ def run_all(
             bar.note(f"run {i} failed: {specs[i]!r}: {done.failure}")
         bar.advance(costs[i])
 
-    if not specs:
-        return []
     if config.kind is ExecutorKind.DASK:
         _run_dask(fn, specs, order, worker_setup, config, report)
     elif config.workers == 1:
