@@ -17,8 +17,9 @@ The contract (what a sweep, e.g. the robustness ``sweep`` or ``exam-sweep``, pro
 - Returned: :func:`run_all` returns one :class:`Outcome` per spec, **in the order of** ``specs``,
   whatever order the runs finished in; an outcome carries the spec, the value or a
   :class:`RunFailure` (error type, message, the worker's traceback), the run's wall time and
-  the worker it ran on. Progress (runs done, elapsed, time left) and one line per failed run
-  (with its spec) go to ``stream`` (``sys.stderr`` at call time by default).
+  the worker it ran on; :meth:`Outcome.row` makes it a results-table row. Progress (runs done,
+  elapsed, time left) and one line per failed run (with its spec) go to ``stream``
+  (``sys.stderr`` at call time by default).
 
 Executors (:class:`ExecutorKind`): ``local`` runs on ``workers`` spawned processes of this
 machine (``workers=1``: in the calling process, handy for a debugger); ``dask`` runs on Dask
@@ -52,7 +53,7 @@ A new sweep needs no executor code of its own::
         outcomes = run_all(run_exam, specs, config, cost=cost_of, worker_setup=warm_up)
     except ExecutorError as exc:  # no scheduler, workers without this code
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
-    rows = [row_of(o) for o in outcomes]  # o.spec, o.value or o.failure, o.worker
+    rows = [o.row(METRIC_COLUMNS) for o in outcomes]  # spec fields, metrics or NaN, error
 
 A worker process that dies during a run (a crash, not an exception) is handled by each
 executor's own means: Dask reschedules the run on another worker and reports it failed
@@ -66,6 +67,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import hashlib
 import math
 import multiprocessing
@@ -201,6 +203,23 @@ class Outcome(Generic[S]):
     @property
     def ok(self) -> bool:
         return self.failure is None
+
+    def row(self, columns: Sequence[str]) -> dict[str, Any]:
+        """A results-table row: the spec's fields, ``columns`` of the value, error and worker.
+
+        The spec must be a dataclass and the value a mapping holding ``columns``; a failed run
+        gets NaN in every column, its error (``"Type: message"``) and its traceback.
+        """
+        row: dict[str, Any] = dataclasses.asdict(self.spec)
+        if self.failure is None:
+            row.update({c: self.value[c] for c in columns})
+            row["error"] = ""
+        else:
+            row.update({c: math.nan for c in columns})
+            row["error"] = str(self.failure)
+            row["traceback"] = self.failure.traceback
+        row["worker"] = self.worker
+        return row
 
 
 # ---------------------------------------------------------------------------------------------

@@ -29,7 +29,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
@@ -38,7 +38,6 @@ import numpy as np
 from sim.experiments.executor import (
     ExecutorConfig,
     ExecutorError,
-    Outcome,
     add_executor_arguments,
     executor_config,
     run_all,
@@ -123,20 +122,6 @@ def run_one(spec: RunSpec) -> dict[str, float]:
     return {k: metrics[k] for k in METRIC_COLUMNS}
 
 
-def result_row(outcome: Outcome[RunSpec]) -> dict:
-    """One row: the spec's fields, its metrics (NaN if it failed), ``error`` and ``worker``."""
-    row: dict = asdict(outcome.spec)
-    row["worker"] = outcome.worker  # host:pid of the process that ran it
-    if outcome.ok:
-        row.update(outcome.value)
-        row["error"] = ""
-    else:  # one diverging run does not end the sweep
-        row.update({k: math.nan for k in METRIC_COLUMNS})
-        row["error"] = str(outcome.failure)
-        row["traceback"] = outcome.failure.traceback
-    return row
-
-
 def grid_specs(levels: dict[str, tuple], seeds: int, settle_s: float, short: bool) -> list[RunSpec]:
     """Every combination of the factor levels and seeds, slowest first."""
     specs = [
@@ -166,7 +151,8 @@ def run_sweep(
         run_one, specs, config, cost=lambda s: s.cost, worker_setup=warm_up, stream=stream
     )
     key = ("maneuver", "field", "localization_hz", "noise_mm", "control_hz", "seed")
-    return sorted((result_row(o) for o in outcomes), key=lambda r: tuple(r[k] for k in key))
+    rows = [o.row(METRIC_COLUMNS) for o in outcomes]  # a failed run: NaN metrics and its error
+    return sorted(rows, key=lambda r: tuple(r[k] for k in key))
 
 
 # ---------------------------------------------------------------------------------------------
