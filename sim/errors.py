@@ -4,7 +4,8 @@ Every input check raises one of these, never ``assert``. Each carries the offend
 name, the bad value and what was expected, so that a caller (or the backend, replying to a
 command) can say exactly what was wrong. Errors of the backend's own concerns derive from the
 same base, :class:`MagcapError`, where those concerns live: ``server.protocol.ProtocolError``
-(the wire), ``server.recorder.RecordingError`` (recordings).
+(the wire), ``server.recorder.RecordingError`` (recordings),
+``sim.experiments.executor.ExecutorError`` (sweep executors).
 """
 
 from __future__ import annotations
@@ -59,14 +60,6 @@ class ParameterFileError(MagcapError):
         self.path = path
         self.problem = problem
         super().__init__(f"{path}: {problem}")
-
-
-class ExecutorUnavailableError(MagcapError, RuntimeError):
-    """A sweep executor that is not installed (Dask, Ray); carries the install command."""
-
-    def __init__(self, name: str, install: str) -> None:
-        self.name, self.install = name, install
-        super().__init__(f"--executor {name} needs the {name!r} package, not installed: {install}")
 
 
 def _summary(value: Any) -> str:
