@@ -15,6 +15,20 @@ from sim.params import load_params
 from sim.plant.capsule import CapsulePlant
 from sim.scene import Scene, scene_setup
 
+KEYS = {
+    "stomach_faces": "faces of the shipped stomach phantom",
+    "stomach_volume_l": "its volume [L] (issue 12: 0.8–1.5)",
+    "stomach_greater_curvature_mm": "its greater curvature, cardia over the fundus to the "
+    "pylorus [mm] (issue 12: ≈ 250–300)",
+    "stomach_generate_s": "generating the phantom, seed 0 [s]",
+    "stomach_sdf_build_s": "building its distance grid, uncached [s]",
+    "stomach_sdf_error_mm_max": "grid vs libigl's exact distance, contact band, max [mm] (≤ 0.5)",
+    "stomach_sdf_error_mm_p99": "the same, 99th percentile [mm]",
+    "stomach_sdf_lookup_us_p50": "one grid lookup through the checked Python API [µs]",
+    "plant_step_us_stomach_wall_p50": "one 1 kHz plant step, capsule resting on the wall [µs]",
+    "plant_step_us_stomach_free_p50": "one plant step, sinking in the body's lumen [µs]",
+}
+
 #: The contact band of the accuracy figure: within this of the wall inside, or just outside [m].
 BAND_INSIDE_M, BAND_OUTSIDE_M = 0.009, 0.002
 

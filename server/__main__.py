@@ -21,7 +21,7 @@ import sys
 import threading
 from dataclasses import replace
 
-from server.backend import Backend, run_replay
+from server.backend import Backend, open_announcing, run_replay
 from server.loop import Pacing
 from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
@@ -51,7 +51,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     run.add_argument("--free-run", action="store_true", help="as fast as possible (for tests)")
     run.add_argument(
-        "--min-state-hz", type=float, default=60.0, help="publish state at least this often (60)"
+        "--state-hz",
+        type=float,
+        default=Pacing.state_hz,
+        help=f"state samples per wall-clock second ({Pacing.state_hz:g})",
     )
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream (0)")
@@ -93,6 +96,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--record and --replay exclude each other")
     if not args.speed > 0:
         parser.error("--speed must be > 0")
+    if not 0 < args.state_hz < float("inf"):
+        parser.error("--state-hz must be > 0")
     return args
 
 
@@ -110,7 +115,10 @@ def _simulation(args: argparse.Namespace):
     from sim.simulation import Simulation, SimulationConfig
     from sim.warmup import warm_up
 
-    config = SimulationConfig(seed=args.seed, scene=Scene(args.scene))
+    # The plant sees the moving magnet at least as often as state samples it (at speed 1 the
+    # two coincide), so that each sample's magnet pose is the one the plant feels then.
+    magnet_hz = max(SimulationConfig.magnet_update_hz, args.state_hz / args.speed)
+    config = SimulationConfig(seed=args.seed, magnet_update_hz=magnet_hz, scene=Scene(args.scene))
     if args.field:
         config = replace(config, field_model=FieldModel(args.field))
     sensor = {}
@@ -155,20 +163,29 @@ def main(argv: list[str] | None = None) -> int:
                 args.replay, config, args.speed, stop, wait_for_subscriber=not args.replay_now
             )
             return 0
-        pacing = Pacing(speed=args.speed, free_run=args.free_run, min_state_hz=args.min_state_hz)
+        pacing = Pacing(speed=args.speed, free_run=args.free_run, state_hz=args.state_hz)
         limits = RateLimits(rate_hz=args.rate_limit, burst=args.burst)
-        sim = _simulation(args)
     except MagcapError as error:
         log.error("%s", error)
         return 2
     try:
-        backend = Backend(sim, config, pacing, limits=limits, record=args.record)
-    except MagcapError as error:
-        log.error("%s", error)
-        return 2
+        # Consoles see "starting" during the slow part (the kernels' first compilation).
+        session, starting = open_announcing(config)
     except Exception as error:  # zenoh.ZError: the port is taken, a TLS file is missing...
         log.error("cannot start Zenoh: %s", error)
         return 1
+    try:
+        sim = _simulation(args)
+        backend = Backend(
+            sim, session, pacing, limits=limits, record=args.record, starting=starting
+        )
+    except MagcapError as error:
+        log.error("%s", error)
+        session.close()
+        return 2
+    except BaseException:
+        session.close()
+        raise
     try:
         if not stop.is_set():
             backend.run()
