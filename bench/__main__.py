@@ -20,11 +20,12 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from bench import control, physics, server, ui
+from bench import anatomy, control, physics, server, ui
 
 GROUPS: dict[str, ModuleType] = {
     "physics": physics,
     "control": control,
+    "anatomy": anatomy,
     "server": server,
     "ui": ui,
 }

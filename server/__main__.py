@@ -27,6 +27,7 @@ from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
 from sim.errors import MagcapError
 from sim.plant.fields import FieldModel
+from sim.scene import Scene
 
 log = logging.getLogger("server")
 
@@ -57,6 +58,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream (0)")
+    sim.add_argument(
+        "--scene",
+        choices=[s.value for s in Scene],
+        default=Scene.TANK.value,
+        help="where the capsule swims: the stomach phantom or the paper's tank (tank)",
+    )
     sim.add_argument(
         "--field", choices=[m.value for m in FieldModel], help="truth field model (sim's default)"
     )
@@ -111,7 +118,7 @@ def _simulation(args: argparse.Namespace):
     # The plant sees the moving magnet at least as often as state samples it (at speed 1 the
     # two coincide), so that each sample's magnet pose is the one the plant feels then.
     magnet_hz = max(SimulationConfig.magnet_update_hz, args.state_hz / args.speed)
-    config = SimulationConfig(seed=args.seed, magnet_update_hz=magnet_hz)
+    config = SimulationConfig(seed=args.seed, magnet_update_hz=magnet_hz, scene=Scene(args.scene))
     if args.field:
         config = replace(config, field_model=FieldModel(args.field))
     sensor = {}
