@@ -33,6 +33,9 @@ SAFE_DEFAULTS: dict[str, Any] = {
     "mode": "peer",
     "scouting/gossip/enabled": False,
     "listen/endpoints": [],
+    # A console started before the backend dials it again every ≤ 0.5 s (Zenoh's default backs
+    # off to 4 s): it then sees the backend's start (magcap/alive/starting), not a late connect.
+    "connect/retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5},
 }
 """Settings applied to a config from a file where the file leaves them unset."""
 _RUST_LOCATION = re.compile(r" at \S+\.rs:\d+\.?")
