@@ -4,6 +4,8 @@
 
 - the latest :class:`~server.protocol.State` from ``magcap/state`` (decoded in Zenoh's callback
   thread, read by the UI loop without locks: a single reference swap);
+- the latest camera frame (``magcap/camera``: JPEG bytes and their :class:`CameraFrame`) and
+  coverage report (``magcap/coverage``), the same way;
 - whether the backend is alive, from its liveliness token ``magcap/alive/sim``;
 - which consoles are alive (``magcap/alive/client/*``), for the observer count;
 - the console's own liveliness tokens (one for the process, one per browser tab);
@@ -137,6 +139,12 @@ class Bus:
         """State or event samples that failed to decode (logged once each kind)."""
         self.state_arrived = threading.Event()
         """Set at each state sample; the UI loop waits on it and clears it."""
+        self.camera: tuple[bytes, proto.CameraFrame] | None = None
+        """The latest camera frame: JPEG bytes and what it shows (None before the first)."""
+        self.camera_count: int = 0
+        """How many camera frames arrived since start."""
+        self.coverage: proto.CoverageReport | None = None
+        """The latest coverage report (None before the first)."""
 
     # ---------------------------------------------------------------------------------------
     # Life cycle
@@ -149,6 +157,8 @@ class Bus:
         self._declared += [
             session.declare_subscriber(proto.KEY_STATE, self._on_state_sample),
             session.declare_subscriber(proto.KEY_EVENTS, self._on_event_sample),
+            session.declare_subscriber(proto.KEY_CAMERA, self._on_camera_sample),
+            session.declare_subscriber(proto.KEY_COVERAGE, self._on_coverage_sample),
             live.declare_subscriber(proto.KEY_ALIVE_SIM, self._on_sim_token, history=True),
             live.declare_subscriber(proto.KEY_ALIVE_CLIENTS, self._on_client_token, history=True),
         ]
@@ -250,6 +260,21 @@ class Bus:
             return
         for listener in self._event_listeners:
             listener(event)
+
+    def _on_camera_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            frame = proto.decode_camera_frame(sample.attachment)
+        except proto.ProtocolError as exc:
+            self._bad_sample("camera", exc)
+            return
+        self.camera = (sample.payload.to_bytes(), frame)
+        self.camera_count += 1
+
+    def _on_coverage_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            self.coverage = proto.decode_coverage(sample.payload)
+        except proto.ProtocolError as exc:
+            self._bad_sample("coverage", exc)
 
     def _bad_sample(self, kind: str, exc: proto.ProtocolError) -> None:
         self.bad_samples += 1

@@ -23,6 +23,7 @@ import viser
 
 from app import jog
 from app.bus import Bus, CommandResult, ConnectionStatus
+from app.camera_view import CoverageTint
 from app.history import History
 from app.jfa_overlay import JfaOverlay
 from app.panel import REFUSAL_LOG_LENGTH, Panel, Refusal
@@ -85,6 +86,7 @@ class Console:
         self.scene = ConsoleScene(server, params)
         self.scene.on_target_drag(self._on_target_drag)
         self.jfa_overlay = JfaOverlay(server, params)
+        self.coverage_tint = CoverageTint(server, params)
         self.w_history = History(("w", "threshold"))
         self.error_history = History(("tracking_error_m",))
         self.refusals: deque[Refusal] = deque(maxlen=REFUSAL_LOG_LENGTH)
@@ -396,8 +398,12 @@ class Console:
                 last_plot = now if plot else last_plot
                 refusals = list(self.refusals) if self._refusals_changed.is_set() else None
                 self._refusals_changed.clear()
+                camera, coverage = self.bus.camera, self.bus.coverage
                 for tab in self.tabs():
                     self._update_tab(tab, status, state, consoles, slow, plot, refusals)
+                    self._update_camera(tab, camera, coverage)
+                if slow:
+                    self.coverage_tint.update(coverage)
             except Exception:
                 log.exception("UI update failed")
 
@@ -407,6 +413,17 @@ class Console:
         self.w_history.append(state.t, (state.w, state.w_threshold))
         self.error_history.append(state.t, (state.tracking_error_m,))
         self.applied_count += 1
+
+    def _update_camera(
+        self,
+        tab: Tab,
+        camera: tuple[bytes, proto.CameraFrame] | None,
+        coverage: proto.CoverageReport | None,
+    ) -> None:
+        try:
+            tab.panel.camera.update(camera, coverage)
+        except RuntimeError:
+            log.debug("tab %s gone during update", tab.tab_id, exc_info=True)
 
     def _update_tab(
         self,

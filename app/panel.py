@@ -26,6 +26,7 @@ import viser.uplot as uplot
 
 from app import jog
 from app.bus import ConnectionStatus
+from app.camera_view import CameraPanel
 from app.history import History
 from app.scene import FORCE_SCALE_M_PER_N, Colors, hex_color
 from server import protocol as proto
@@ -202,6 +203,8 @@ class Panel:
         self.release_button.on_click(lambda e: self._act(e, self.actions.release_lease))
         self.estop_button.on_click(lambda e: self._act(e, self.actions.estop))
         self.reset_button.on_click(lambda e: self._act(e, self.actions.reset))
+        with gui.add_folder("Capsule camera"):
+            self.camera = CameraPanel(gui)
 
         tabs = gui.add_tab_group()
         with tabs.add_tab("Drive"):

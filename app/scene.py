@@ -36,6 +36,11 @@ CAMERA_FOV_DEG = 156.0
 """Field of view of the capsule's camera (PillCam SB2, the paper's sec. 1)."""
 FOV_CONE_SLANT_M = 0.025
 """Slant length of the translucent field-of-view cone [m] (display only)."""
+CAMERA_FRUSTUM_FOV_DEG = 120.0
+"""Vertical angle of the drawn camera frustum [deg]: a pinhole frustum cannot open to the
+fisheye's 156° (tan 78° ≈ 4.7 flattens it), the cone above shows the full field."""
+CAMERA_FRUSTUM_SCALE_M = 0.012
+"""Size of the drawn camera frustum [m] (display only)."""
 FIELD_LINES_HZ = 10.0
 """Field lines are re-traced at most this often (they follow the magnet)."""
 TARGET_SETTLE_S = 1.0
@@ -54,6 +59,7 @@ class Colors:
     TANK_EDGE = (90, 150, 220)
     CAPSULE = (235, 235, 225)
     CAPSULE_NOSE = (255, 140, 0)
+    ROLL_MARK = (30, 30, 30)
     HEADING = (255, 140, 0)
     FOV = (255, 230, 120)
     ESTIMATE = (170, 90, 255)
@@ -218,6 +224,14 @@ def _set_pose(
     """Place ``node`` at ``position`` with its z axis along ``z_axis``, rounded (see above)."""
     node.position = np.round(np.asarray(position) / POSITION_QUANTUM_M) * POSITION_QUANTUM_M
     node.wxyz = np.round(quaternion_z_to(np.asarray(z_axis)), 4)
+
+
+def _set_pose_wxyz(
+    node: viser.SceneNodeHandle, position: Sequence[float], wxyz: Sequence[float]
+) -> None:
+    """Place ``node`` at ``position`` turned by the quaternion ``wxyz``, rounded (see above)."""
+    node.position = np.round(np.asarray(position) / POSITION_QUANTUM_M) * POSITION_QUANTUM_M
+    node.wxyz = np.round(np.asarray(wxyz, dtype=float), 4)
 
 
 @dataclass
@@ -403,6 +417,22 @@ class ConsoleScene:
             head_radius=0.002,
             head_length=0.005,
         )
+        # A mark on body −y (the camera image's up): the capsule's roll is visible.
+        mark = trimesh.creation.box(
+            extents=(cap.diameter_m * 0.25, cap.diameter_m * 0.12, cap.length_m * 0.5)
+        )
+        mark.apply_translation([0.0, -cap.diameter_m / 2, 0.0])
+        scene.add_mesh_simple("/capsule/roll", mark.vertices, mark.faces, color=Colors.ROLL_MARK)
+        # The camera's frustum at the lens (viser's frustums look along +z with image y down,
+        # the camera's own convention), drawn at the working distance's scale.
+        scene.add_camera_frustum(
+            "/capsule/camera",
+            fov=math.radians(CAMERA_FRUSTUM_FOV_DEG),
+            aspect=1.0,
+            scale=CAMERA_FRUSTUM_SCALE_M,
+            color=Colors.FOV,
+            position=(0.0, 0.0, tip),
+        )
         cone = fov_cone(tip, CAMERA_FOV_DEG, FOV_CONE_SLANT_M)
         scene.add_mesh_simple(
             "/capsule/fov",
@@ -536,7 +566,7 @@ class ConsoleScene:
             self.urdf.update_cfg(q)
             self._last_q = q
         _set_pose(self.magnet, s.magnet_position, s.magnet_dipole)
-        _set_pose(self.capsule, s.capsule_position, s.capsule_heading)
+        _set_pose_wxyz(self.capsule, s.capsule_position, s.capsule_orientation)
         _set_pose(self.estimate, s.capsule_position_estimate, s.capsule_heading_estimate)
         self._update_gizmo(s)
         self._update_forces(s)

@@ -8,6 +8,10 @@ Examples::
     python -m server --record session.jsonl
     python -m server --replay session.jsonl
     python -m server --zenoh-config deploy.json5   # TLS, user/password, access control...
+    python -m server --no-camera           # without the capsule camera's process
+
+The capsule camera (``server/camera_node.py``) runs as a child process, connected to this
+backend like a console; it stops with the backend.
 
 Exit status: 0 after SIGINT/SIGTERM, 2 for bad arguments or files, 1 when Zenoh cannot start.
 """
@@ -16,7 +20,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
+import subprocess
 import sys
 import threading
 from dataclasses import replace
@@ -80,6 +86,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="start the replay at once (default: when a state subscriber is connected)",
     )
+    cam = parser.add_argument_group("camera")
+    cam.add_argument("--no-camera", action="store_true", help="do not start the camera process")
+    cam.add_argument("--camera-hz", type=float, default=12.0, help="camera frames per second (12)")
     parser.add_argument("--log-level", default="INFO", help="logging level (INFO)")
     args = parser.parse_args(argv)
     if args.record and args.replay:
@@ -119,6 +128,33 @@ def _simulation(args: argparse.Namespace):
     # Compile or load the numba kernels now, not in the first ticks of the real-time loop.
     log.info("compiled kernels ready in %.1f s", warm_up(sim.params, sim.arm))
     return sim
+
+
+def start_camera(args: argparse.Namespace) -> subprocess.Popen | None:
+    """The camera node as a child process connected to this backend (None with --no-camera)."""
+    if args.no_camera or args.replay:
+        return None
+    cmd = [sys.executable, "-m", "server.camera_node", "--parent-pid", str(os.getpid())]
+    cmd += ["--rate-hz", str(args.camera_hz), "--log-level", args.log_level]
+    cmd += ["--scene", str(getattr(args, "scene", "tank"))]
+    if args.zenoh_config:
+        cmd += ["--zenoh-config", args.zenoh_config]
+    else:
+        cmd += ["--port", str(args.port)]
+    log.info("starting the camera process")
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+
+
+def stop_camera(proc: subprocess.Popen | None) -> None:
+    """Terminate the camera process and wait for it."""
+    if proc is None or proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(5.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -162,10 +198,12 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # zenoh.ZError: the port is taken, a TLS file is missing...
         log.error("cannot start Zenoh: %s", error)
         return 1
+    camera = start_camera(args)
     try:
         if not stop.is_set():
             backend.run()
     finally:
+        stop_camera(camera)
         backend.close()
     return 0
 

@@ -7,7 +7,9 @@
 - one queryable on ``magcap/cmd/**``: each query is judged by :class:`CommandHandler` in the
   Zenoh callback thread and answered before the callback returns (``with query``), the event
   published after the reply so that it never delays the acknowledgement;
-- a liveliness subscriber on ``magcap/alive/client/*`` (with history), feeding the lease.
+- a liveliness subscriber on ``magcap/alive/client/*`` (with history), feeding the lease;
+- the camera relay: what the camera node publishes on ``magcap/node/*`` is put again on
+  ``magcap/camera`` / ``magcap/coverage`` (:data:`server.protocol.CAMERA_RELAY`).
 
 :func:`run_replay` is the ``--replay`` variant: the same token and publishers, the recorded
 messages instead of the loop, and every command answered ``replaying``.
@@ -79,6 +81,9 @@ class Backend:
         self.session = zenoh.open(config)
         self._state_pub = self.session.declare_publisher(proto.KEY_STATE)
         self._event_pub = self.session.declare_publisher(proto.KEY_EVENTS)
+        self._relay_pubs = {
+            src: self.session.declare_publisher(dst) for src, dst in proto.CAMERA_RELAY.items()
+        }
         self._declared: list[Any] = []
 
     # -- lifecycle ------------------------------------------------------------------------------
@@ -93,6 +98,7 @@ class Backend:
                 proto.KEY_ALIVE_CLIENTS, self._on_client_token, history=True
             ),
             self.session.declare_queryable(proto.KEY_CMD_ALL, self._on_query),
+            self.session.declare_subscriber(proto.KEY_CAMERA_NODE_ALL, self._on_camera_node),
             liveliness.declare_token(proto.KEY_ALIVE_SIM),
         ]
         log.info("backend ready: serving %s", proto.KEY_CMD_ALL)
@@ -144,6 +150,15 @@ class Backend:
             self._publish_events([outcome.event])
         except Exception:
             log.warning("could not answer a query on %s", query.key_expr, exc_info=True)
+
+    def _on_camera_node(self, sample: zenoh.Sample) -> None:
+        """Relay a camera node sample to its public key (payload and attachment unchanged)."""
+        try:
+            publisher = self._relay_pubs.get(str(sample.key_expr))
+            if publisher is not None:
+                publisher.put(sample.payload, attachment=sample.attachment)
+        except Exception:
+            log.warning("relaying %s failed", sample.key_expr, exc_info=True)
 
     def _on_client_token(self, sample: zenoh.Sample) -> None:
         try:

@@ -7,6 +7,10 @@ DESIGN.md ("Messages that outside programs rely on"). Payloads are JSON objects,
 
 - ``magcap/state`` (published at >= 50 Hz): :class:`State`.
 - ``magcap/events`` (published): one :class:`Event` per command decision.
+- ``magcap/camera`` (published by the camera node, ``server/camera_node.py``): the payload is one
+  JPEG frame, the attachment a :class:`CameraFrame` (JSON).
+- ``magcap/coverage`` (published by the camera node): :class:`CoverageReport`. Both are relayed
+  by the backend from the node's own keys (:data:`CAMERA_RELAY`).
 - ``magcap/cmd/<name>`` (queryables; a command is a ``get`` whose reply is its acknowledgement),
   ``name`` one of :class:`CommandName`; the query payload is the command, the reply a
   :class:`Reply`.
@@ -25,12 +29,14 @@ accepts for a number).
 
 from __future__ import annotations
 
+import base64
 import math
 import re
 from enum import StrEnum
 from typing import Annotated, Any
 
 import msgspec
+import numpy as np
 
 from sim.errors import (
     MAX_REASON_CHARS,
@@ -51,6 +57,23 @@ KEY_STATE = "magcap/state"
 """Published :class:`State` samples."""
 KEY_EVENTS = "magcap/events"
 """Published :class:`Event` records, one per command decision."""
+KEY_CAMERA = "magcap/camera"
+"""Published camera frames: payload one JPEG, attachment a :class:`CameraFrame`."""
+KEY_COVERAGE = "magcap/coverage"
+"""Published :class:`CoverageReport` messages."""
+KEY_CAMERA_NODE_CAMERA = "magcap/node/camera"
+"""Where the camera node publishes its frames; the backend relays them on :data:`KEY_CAMERA`."""
+KEY_CAMERA_NODE_COVERAGE = "magcap/node/coverage"
+"""Where the camera node publishes coverage; the backend relays it on :data:`KEY_COVERAGE`."""
+KEY_CAMERA_NODE_ALL = "magcap/node/*"
+"""Matches both camera node keys (the backend's relay subscribes to it)."""
+CAMERA_RELAY: dict[str, str] = {
+    KEY_CAMERA_NODE_CAMERA: KEY_CAMERA,
+    KEY_CAMERA_NODE_COVERAGE: KEY_COVERAGE,
+}
+"""The public key of each camera node key. Why a relay: Zenoh peers do not route for each
+other, and consoles connect to the backend only, so what the camera node (another peer of the
+backend) publishes reaches them through the backend."""
 KEY_CMD_PREFIX = "magcap/cmd"
 """Command queryables are ``magcap/cmd/<name>``."""
 KEY_CMD_ALL = "magcap/cmd/**"
@@ -137,6 +160,8 @@ UNIT_TOLERANCE = 1e-3
 
 Vec3 = tuple[float, float, float]
 """A 3-vector (JSON array of 3 numbers); the unit is given where it is used."""
+Quat = tuple[float, float, float, float]
+"""A unit quaternion (w, x, y, z) (JSON array of 4 numbers), world from body."""
 Vec6 = tuple[float, float, float, float, float, float]
 """A 6-vector (JSON array of 6 numbers), e.g. joint angles [rad]."""
 
@@ -160,6 +185,16 @@ def vec3(values: Any) -> Vec3:
         NonFiniteError: NaN or infinity (which JSON cannot carry).
     """
     return _vector(values, 3)  # type: ignore[return-value]
+
+
+def quat(values: Any) -> Quat:
+    """A :data:`Quat` of finite floats from any 4-sequence, normalised; raises like :func:`vec3`
+    (and :class:`NonFiniteError` for a zero quaternion)."""
+    q = _vector(values, 4)
+    n = math.sqrt(sum(x * x for x in q))
+    if not n > 1e-9:
+        raise NonFiniteError("values", values, "a nonzero quaternion")
+    return tuple(x / n for x in q)  # type: ignore[return-value]
 
 
 def vec6(values: Any) -> Vec6:
@@ -541,7 +576,11 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     capsule_position: Vec3
     """True capsule (magnet centre) position [m]."""
     capsule_heading: Vec3
-    """True capsule heading (unit vector)."""
+    """True capsule heading (unit vector): body z of ``capsule_orientation``."""
+    capsule_orientation: Quat
+    """True capsule orientation, world from body, wxyz; body z is the heading, and the rotation
+    about it (roll, integrated by the plant) is the camera image's roll: image right = body x,
+    image down = body y."""
     capsule_position_estimate: Vec3
     """Estimated capsule position [m] (the filter's)."""
     capsule_velocity_estimate: Vec3
@@ -593,6 +632,82 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
 
 
 # --------------------------------------------------------------------------------------------
+# Camera and coverage (camera node -> console, magcap/camera and magcap/coverage)
+# --------------------------------------------------------------------------------------------
+
+
+class CameraFrame(msgspec.Struct, frozen=True, kw_only=True):
+    """What a ``magcap/camera`` frame shows: the Zenoh attachment of its JPEG payload."""
+
+    t: float
+    """Simulation time of the state sample the frame was rendered from [s]."""
+    position: Vec3
+    """Capsule centre it was rendered from [m] (``State.capsule_position``)."""
+    orientation: Quat
+    """Capsule orientation it was rendered from, wxyz (``State.capsule_orientation``)."""
+    fov_deg: float
+    """Field of view across the image circle [deg] (equidistant fisheye)."""
+    width: int
+    """Image width [px]."""
+    height: int
+    """Image height [px]."""
+    seq: int = 0
+    """Frame number since the camera node started."""
+    lens_position: Vec3 | None = None
+    """The lens centre [m] (ahead of the capsule's centre along the heading)."""
+    heading_sacrificed: bool = False
+    """``State.heading_sacrificed`` of the sample rendered from."""
+    w: float | None = None
+    """``State.w`` of the sample rendered from."""
+    w_threshold: float | None = None
+    """``State.w_threshold`` of the sample rendered from."""
+
+
+class CoverageReport(msgspec.Struct, frozen=True, kw_only=True):
+    """Mucosal coverage of the current exam (``magcap/coverage``), area-weighted fractions."""
+
+    t: float
+    """Simulation time of the last frame counted [s]."""
+    total: float
+    """Seen area over the whole mucosa, 0..1."""
+    landmarks: dict[str, float]
+    """Seen area fraction of each landmark (``cardia``, ``fundus``, ``body``, ``angulus``,
+    ``antrum``, ``pylorus``), 0..1; empty for a scene without landmarks (the tank)."""
+    complete: dict[str, bool] = {}
+    """Whether each landmark reached the checklist's threshold (90 % of its area)."""
+    exam_started_t: float = 0.0
+    """Simulation time at which this exam's coverage began (the last reset) [s]."""
+    scene: str = ""
+    """The scene whose mesh the coverage counts (``stomach`` or ``tank``)."""
+    faces: int = 0
+    """Number of faces of the mesh the coverage counts (to match ``seen`` to a mesh)."""
+    seen: str = ""
+    """The seen faces: :func:`pack_face_mask` of a bool per face (base64 of the bits)."""
+    working_distance_m: float | None = None
+    """A face counts when its centroid is at most this far from the lens [m]."""
+    max_incidence_deg: float | None = None
+    """... and the ray meets it at most this far from its normal [deg]."""
+
+
+def pack_face_mask(mask: Any) -> str:
+    """A bool per face as text: base64 of the bits, most significant first (``np.packbits``)."""
+    return base64.b64encode(np.packbits(np.asarray(mask, dtype=bool)).tobytes()).decode("ascii")
+
+
+def unpack_face_mask(text: str, faces: int) -> np.ndarray:
+    """The (faces,) bool mask of :func:`pack_face_mask`; raises :class:`ProtocolError`."""
+    try:
+        bits = np.frombuffer(base64.b64decode(text, validate=True), dtype=np.uint8)
+    except ValueError:
+        raise ProtocolError(RejectCode.MALFORMED, "coverage: `seen` is not base64") from None
+    if len(bits) != (faces + 7) // 8:
+        raise ProtocolError(
+            RejectCode.MALFORMED, f"coverage: `seen` holds {len(bits) * 8} bits for {faces} faces"
+        )
+    return np.unpackbits(bits)[:faces].astype(bool)
+
+
+# --------------------------------------------------------------------------------------------
 # Encoding and decoding
 # --------------------------------------------------------------------------------------------
 
@@ -601,6 +716,8 @@ _COMMAND_DECODERS = {name: msgspec.json.Decoder(cls) for name, cls in COMMAND_TY
 _STATE_DECODER = msgspec.json.Decoder(State)
 _REPLY_DECODER = msgspec.json.Decoder(Reply)
 _EVENT_DECODER = msgspec.json.Decoder(Event)
+_CAMERA_DECODER = msgspec.json.Decoder(CameraFrame)
+_COVERAGE_DECODER = msgspec.json.Decoder(CoverageReport)
 
 
 def encode(msg: msgspec.Struct) -> bytes:
@@ -642,6 +759,16 @@ def decode_reply(payload: Any) -> Reply:
 def decode_event(payload: Any) -> Event:
     """Decode a ``magcap/events`` record; raises :class:`ProtocolError` only."""
     return _decode(_EVENT_DECODER, "event", _as_bytes("event", payload))
+
+
+def decode_camera_frame(attachment: Any) -> CameraFrame:
+    """Decode a ``magcap/camera`` sample's attachment; raises :class:`ProtocolError` only."""
+    return _decode(_CAMERA_DECODER, "camera", _as_bytes("camera", attachment))
+
+
+def decode_coverage(payload: Any) -> CoverageReport:
+    """Decode a ``magcap/coverage`` report; raises :class:`ProtocolError` only."""
+    return _decode(_COVERAGE_DECODER, "coverage", _as_bytes("coverage", payload))
 
 
 def _command_name(name: CommandName | str) -> CommandName:
@@ -795,18 +922,26 @@ __all__ = [
     "KEY_ALIVE_CLIENTS",
     "KEY_ALIVE_CLIENT_PREFIX",
     "KEY_ALIVE_SIM",
+    "CAMERA_RELAY",
+    "KEY_CAMERA",
+    "KEY_CAMERA_NODE_ALL",
+    "KEY_CAMERA_NODE_CAMERA",
+    "KEY_CAMERA_NODE_COVERAGE",
     "KEY_CMD_ALL",
     "KEY_CMD_PREFIX",
+    "KEY_COVERAGE",
     "KEY_EVENTS",
     "KEY_PREFIX",
     "KEY_STATE",
     "MAX_PAYLOAD_BYTES",
     "MAX_REASON_CHARS",
     "UNIT_TOLERANCE",
+    "CameraFrame",
     "ClientId",
     "Command",
     "CommandName",
     "ConfigCommand",
+    "CoverageReport",
     "EstopCommand",
     "Event",
     "FieldModelName",
@@ -820,6 +955,7 @@ __all__ = [
     "PresetAction",
     "PresetCommand",
     "PresetState",
+    "Quat",
     "ProtocolError",
     "RejectCode",
     "Reply",
@@ -832,11 +968,16 @@ __all__ = [
     "client_from_alive_key",
     "cmd_key",
     "command_from_key",
+    "decode_camera_frame",
     "decode_command",
+    "decode_coverage",
     "decode_event",
     "decode_reply",
     "decode_state",
     "encode",
+    "pack_face_mask",
+    "quat",
+    "unpack_face_mask",
     "vec3",
     "vec6",
 ]

@@ -54,6 +54,7 @@ def build_state(
         magnet_dipole=v3(snap.magnet_dipole),
         capsule_position=v3(snap.capsule_position_m),
         capsule_heading=v3(snap.capsule_heading),
+        capsule_orientation=proto.quat(snap.capsule_orientation_wxyz),
         capsule_position_estimate=v3(snap.capsule_position_estimate_m),
         capsule_velocity_estimate=v3(snap.capsule_velocity_estimate_m_s),
         capsule_heading_estimate=v3(snap.capsule_heading_estimate),

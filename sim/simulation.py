@@ -77,6 +77,7 @@ class Snapshot:
     magnet_dipole: np.ndarray
     capsule_position_m: np.ndarray
     capsule_heading: np.ndarray
+    capsule_orientation_wxyz: np.ndarray
     capsule_position_estimate_m: np.ndarray
     capsule_velocity_estimate_m_s: np.ndarray
     capsule_heading_estimate: np.ndarray
@@ -338,6 +339,7 @@ class Simulation:
             magnet_dipole=self._magnet.dipole.copy(),
             capsule_position_m=state.position_m,
             capsule_heading=state.heading,
+            capsule_orientation_wxyz=state.orientation_wxyz,
             capsule_position_estimate_m=est.copy(),
             capsule_velocity_estimate_m_s=self.ekf.velocity_m_s.copy(),
             capsule_heading_estimate=aligned_heading(

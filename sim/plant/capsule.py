@@ -3,7 +3,10 @@
 Frames and state. World frame = the arm's base, z up. The capsule's body frame has its principal
 axis — the direction of its magnet's moment, its "heading" — along body **+z**; the orientation
 quaternion (w, x, y, z) maps body to world. Velocities are world-frame; the angular velocity in
-:class:`CapsuleState` too (body-frame internally).
+:class:`CapsuleState` too (body-frame internally). The full rotation is integrated, roll (about
+body z) included: the magnetic torque μ0 m × H has no component along m, so roll is driven only
+by the Kirchhoff coupling terms and damped by the axial rotational drag; it starts at the
+shortest-arc rotation of :func:`heading_quaternion` and is what turns the camera's image.
 
 Forces (constants and their sources in :mod:`sim.plant.body_model`):
 

@@ -34,6 +34,7 @@ def example_state(seq: int = 1) -> proto.State:
         magnet_dipole=(0.0, 0.0, -1.0),
         capsule_position=(0.001, -0.002, 0.2),
         capsule_heading=(0.0, 0.0, -1.0),
+        capsule_orientation=(0.0, 1.0, 0.0, 0.0),
         capsule_position_estimate=(0.0011, -0.0019, 0.2003),
         capsule_velocity_estimate=(1e-4, 0.0, -2e-4),
         capsule_heading_estimate=(0.0, 0.0, -1.0),
@@ -222,6 +223,32 @@ def test_state_json_has_the_design_fields() -> None:
         assert isinstance(obj[key], bool)
     assert obj["lease"] == "console-1"
     assert obj["preset_state"] == "running" and obj["localization"]["status"] == "ok"
+    assert obj["capsule_orientation"] == [0.0, 1.0, 0.0, 0.0]  # wxyz
+
+
+def test_camera_frame_and_coverage_round_trip() -> None:
+    info = proto.CameraFrame(
+        t=1.5, position=(0.4, 0.0, -0.2), orientation=(1.0, 0.0, 0.0, 0.0), fov_deg=156.0,
+        width=160, height=160, heading_sacrificed=True, w=3.2,
+    )  # fmt: skip
+    obj = json.loads(proto.encode(info))
+    for key in ("t", "position", "orientation", "fov_deg", "width", "height"):  # DESIGN.md's
+        assert key in obj
+    assert proto.decode_camera_frame(proto.encode(info)) == info
+    mask = np.random.default_rng(0).random(1001) < 0.3
+    report = proto.CoverageReport(
+        t=2.0, total=0.25, landmarks={"cardia": 0.5, "fundus": 0.0}, faces=1001,
+        seen=proto.pack_face_mask(mask),
+    )  # fmt: skip
+    back = proto.decode_coverage(proto.encode(report))
+    assert back == report
+    np.testing.assert_array_equal(proto.unpack_face_mask(back.seen, 1001), mask)
+    with pytest.raises(proto.ProtocolError):
+        proto.unpack_face_mask(back.seen, 2000)  # another mesh
+    with pytest.raises(proto.ProtocolError):
+        proto.unpack_face_mask("not base64!", 8)
+    with pytest.raises(proto.ProtocolError):
+        proto.decode_coverage(b'{"t": 1.0}')
 
 
 def test_reply_json_always_has_the_design_keys() -> None:
@@ -507,6 +534,9 @@ def test_vec_helpers() -> None:
     for bad in ([0, math.nan, 0], np.array([0, 0, np.inf])):
         with pytest.raises(NonFiniteError):
             proto.vec3(bad)
+    assert proto.quat([2.0, 0.0, 0.0, 0.0]) == (1.0, 0.0, 0.0, 0.0)
+    with pytest.raises(NonFiniteError):
+        proto.quat(np.zeros(4))
 
 
 def test_state_encoding_is_fast() -> None:
