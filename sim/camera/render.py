@@ -17,7 +17,9 @@ import numpy as np
 
 from sim.camera.optics import CameraPose, FisheyeCamera
 from sim.camera.scene import MucosaScene
-from sim.camera.texture_kernel import PALETTE, mucosa_albedo_kernel
+from sim.camera.shade_kernel import shade
+from sim.camera.texture import mucosa_albedo
+from sim.camera.texture_kernel import PALETTE
 
 
 @dataclass(frozen=True)
@@ -68,7 +70,27 @@ class CapsuleCameraRenderer:
         self.texture_seed = int(texture_seed)
 
     def render(self, pose: CameraPose) -> Frame:
-        """The image seen from ``pose``."""
+        """The image seen from ``pose`` (compiled shading, :mod:`sim.camera.shade_kernel`)."""
+        cam, light = self.camera, self.lighting
+        n_px = cam.width_px * cam.height_px
+        dirs = cam.ray_directions @ pose.rotation.T
+        hits = self.scene.cast(pose.origin_m, dirs)
+        image = np.zeros((n_px, 3), dtype=np.uint8)
+        depth = np.full(n_px, np.inf)
+        face = np.full(n_px, -1, dtype=np.int64)
+        lighting = np.array(
+            [light.reference_distance_m, light.exposure, light.specular, light.shininess]
+        )
+        shade(
+            hits.face, hits.barycentric, hits.distance_m, dirs, pose.origin_m,
+            self.scene.faces, self.scene.vertex_normals, self.scene.face_normals,
+            cam.pixel_index, self.texture_seed, PALETTE, lighting, image, depth, face,
+        )  # fmt: skip
+        shape = (cam.height_px, cam.width_px)
+        return Frame(image.reshape(*shape, 3), depth.reshape(shape), face.reshape(shape))
+
+    def render_reference(self, pose: CameraPose) -> Frame:
+        """:meth:`render` in numpy (the compiled shading's reference)."""
         cam, light = self.camera, self.lighting
         n_px = cam.width_px * cam.height_px
         dirs = cam.ray_directions @ pose.rotation.T
@@ -79,8 +101,7 @@ class CapsuleCameraRenderer:
         normals = self.scene.smooth_normals(hits, hit)
         cos_inc = np.abs(np.einsum("ij,ij->i", normals, d))
         points = pose.origin_m + d * t[:, None]
-        albedo = np.empty_like(points)
-        mucosa_albedo_kernel(points, self.texture_seed, PALETTE, albedo)
+        albedo = mucosa_albedo(points, self.texture_seed)
         falloff = (light.reference_distance_m / np.maximum(t, 1e-4)) ** 2
         radiance = (
             light.exposure

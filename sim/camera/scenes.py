@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from sim.anatomy import LANDMARKS, StomachMesh, default_stomach
 from sim.camera.scene import MucosaScene
 from sim.errors import InvalidInputError
 from sim.params import Params
@@ -44,6 +45,16 @@ def tank_mesh(params: Params) -> SceneMesh:
     return SceneMesh(box, np.full(len(box.faces), -1, dtype=np.int32), ())
 
 
+def stomach_mesh(stomach: StomachMesh | None = None) -> SceneMesh:
+    """A phantom of :mod:`sim.anatomy` (the shipped one by default) with its landmark labels."""
+    stomach = default_stomach() if stomach is None else stomach
+    return SceneMesh(
+        stomach.trimesh(),
+        np.asarray(stomach.face_landmarks, dtype=np.int32),
+        tuple(str(landmark) for landmark in LANDMARKS),
+    )
+
+
 def scene_mesh(name: str, params: Params) -> SceneMesh:
     """The geometry of the scene ``name`` (``tank`` or ``stomach``).
 
@@ -52,6 +63,8 @@ def scene_mesh(name: str, params: Params) -> SceneMesh:
     """
     if name == "tank":
         return tank_mesh(params)
+    if name == "stomach":
+        return stomach_mesh()
     raise InvalidInputError("scene", name, "'tank' or 'stomach'")
 
 

@@ -61,22 +61,31 @@ def _smoothstep(lo, hi, x):
 
 
 @njit(cache=True)
+def albedo_at(x_m, y_m, z_m, seed, palette):
+    """The albedo (r, g, b) at one world point [m]; ``palette`` is :data:`PALETTE`."""
+    x, y, z = x_m * 1e3, y_m * 1e3, z_m * 1e3
+    mottle = 0.65 * _noise(x / 6.0, y / 6.0, z / 6.0, seed) + 0.35 * _noise(
+        x / 2.0, y / 2.0, z / 2.0, seed + 1
+    )
+    vessel = 0.0
+    for layer in range(2):
+        scale, width = (12.0, 0.05) if layer == 0 else (5.0, 0.035)
+        n = _noise(x / scale + 17.0, y / scale + 17.0, z / scale + 17.0, seed + 2 + layer)
+        crest = 1.0 - abs(2.0 * n - 1.0)
+        v = _smoothstep(1.0 - 2.0 * width, 1.0 - 0.5 * width, crest)
+        vessel = v if v > vessel else vessel
+    k = 0.85 * vessel
+    r = palette[1, 0] + (palette[0, 0] - palette[1, 0]) * mottle
+    g = palette[1, 1] + (palette[0, 1] - palette[1, 1]) * mottle
+    b = palette[1, 2] + (palette[0, 2] - palette[1, 2]) * mottle
+    return r + (palette[2, 0] - r) * k, g + (palette[2, 1] - g) * k, b + (palette[2, 2] - b) * k
+
+
+@njit(cache=True)
 def mucosa_albedo_kernel(points_m, seed, palette, out):
     """Writes the (n, 3) albedo of ``points_m`` (n, 3) [m] into ``out``; ``palette`` is
     :data:`PALETTE` (base, dark, vessel rows)."""
     for i in range(points_m.shape[0]):
-        x, y, z = points_m[i, 0] * 1e3, points_m[i, 1] * 1e3, points_m[i, 2] * 1e3
-        mottle = 0.65 * _noise(x / 6.0, y / 6.0, z / 6.0, seed) + 0.35 * _noise(
-            x / 2.0, y / 2.0, z / 2.0, seed + 1
+        out[i, 0], out[i, 1], out[i, 2] = albedo_at(
+            points_m[i, 0], points_m[i, 1], points_m[i, 2], seed, palette
         )
-        vessel = 0.0
-        for layer in range(2):
-            scale, width = (12.0, 0.05) if layer == 0 else (5.0, 0.035)
-            n = _noise(x / scale + 17.0, y / scale + 17.0, z / scale + 17.0, seed + 2 + layer)
-            crest = 1.0 - abs(2.0 * n - 1.0)
-            v = _smoothstep(1.0 - 2.0 * width, 1.0 - 0.5 * width, crest)
-            vessel = v if v > vessel else vessel
-        k = 0.85 * vessel
-        for c in range(3):
-            colour = palette[1, c] + (palette[0, c] - palette[1, c]) * mottle
-            out[i, c] = colour + (palette[2, c] - colour) * k

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from sim.camera import CameraPose, CapsuleCameraRenderer, FisheyeCamera, MucosaScene
-from tests.camera.standins import flat_wall
+from sim.frames import capsule_frame
+from tests.camera.standins import box_with_fold, flat_wall
 
 CAM = FisheyeCamera(width_px=160, height_px=160)
 
@@ -71,3 +72,15 @@ def test_texture_is_visible_and_moves_with_the_camera():
     # the mucosa is reddish
     mean = a[centre].reshape(-1, 3).mean(axis=0)
     assert mean[0] > mean[1] and mean[0] > mean[2]
+
+
+def test_compiled_shading_matches_the_numpy_reference():
+    mesh, _, _ = box_with_fold()
+    renderer = CapsuleCameraRenderer(MucosaScene(mesh), CAM)
+    pose = CameraPose(np.array([0.0, 0.01, -0.005]), capsule_frame(np.array([1.0, 0.3, 0.2])))
+    fast, ref = renderer.render(pose), renderer.render_reference(pose)
+    np.testing.assert_array_equal(fast.face, ref.face)
+    np.testing.assert_allclose(fast.depth_m, ref.depth_m, rtol=1e-12)
+    diff = np.abs(fast.image.astype(int) - ref.image.astype(int))
+    assert diff.max() <= 1 and (diff > 0).mean() < 0.01  # rounding only
+    assert ref.image.mean() > 10.0
