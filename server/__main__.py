@@ -89,6 +89,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     cam = parser.add_argument_group("camera")
     cam.add_argument("--no-camera", action="store_true", help="do not start the camera process")
     cam.add_argument("--camera-hz", type=float, default=12.0, help="camera frames per second (12)")
+    cam.add_argument(
+        "--camera-scene",
+        choices=("stomach", "tank"),
+        help="what the camera sees (default: the simulation's scene)",
+    )
     parser.add_argument("--log-level", default="INFO", help="logging level (INFO)")
     args = parser.parse_args(argv)
     if args.record and args.replay:
@@ -136,7 +141,8 @@ def start_camera(args: argparse.Namespace) -> subprocess.Popen | None:
         return None
     cmd = [sys.executable, "-m", "server.camera_node", "--parent-pid", str(os.getpid())]
     cmd += ["--rate-hz", str(args.camera_hz), "--log-level", args.log_level]
-    cmd += ["--scene", str(getattr(args, "scene", "tank"))]
+    scene = args.camera_scene or str(getattr(args, "scene", None) or "tank")
+    cmd += ["--scene", scene]
     if args.zenoh_config:
         cmd += ["--zenoh-config", args.zenoh_config]
     else:

@@ -35,9 +35,11 @@ class Stack:
         return f"http://127.0.0.1:{self.http_port}"
 
 
-def start_stack(log_dir: Path, client_id: str = "console-test") -> Stack:
+def start_stack(
+    log_dir: Path, client_id: str = "console-test", backend_args: tuple[str, ...] = ()
+) -> Stack:
     zenoh_port, http_port = h.free_port(), h.free_port()
-    backend = h.backend_proc(zenoh_port, log_dir).start()
+    backend = h.backend_proc(zenoh_port, log_dir, backend_args).start()
     console = h.console_proc(http_port, zenoh_port, log_dir, client_id).start()
     probe = h.StateProbe(zenoh_port)
     stack = Stack(backend, console, zenoh_port, http_port, probe)

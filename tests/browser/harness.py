@@ -105,9 +105,10 @@ class Proc:
             return ""
 
 
-def backend_proc(port: int, log_dir: Path) -> Proc:
-    """``python -m server`` in real time on ``port``."""
-    return Proc(f"server-{port}", ["-m", "server", "--port", str(port), "--speed", "1"], log_dir)
+def backend_proc(port: int, log_dir: Path, extra: tuple[str, ...] = ()) -> Proc:
+    """``python -m server`` in real time on ``port`` (with ``extra`` arguments)."""
+    args = ["-m", "server", "--port", str(port), "--speed", "1", *extra]
+    return Proc(f"server-{port}", args, log_dir)
 
 
 def console_proc(

@@ -1,0 +1,104 @@
+"""The capsule camera in a real browser: the live view moves with the capsule, the exam
+checklist advances when the capsule looks at a landmark (the stomach seen by the camera)."""
+
+from __future__ import annotations
+
+import base64
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from server import protocol as proto
+from sim.anatomy import default_stomach
+from sim.camera import decode_jpeg
+from tests.browser import harness as h
+from tests.browser.conftest import Stack, start_stack, stop_stack
+
+pytestmark = pytest.mark.timeout(300)
+PROBE = "camera-probe"
+
+
+@pytest.fixture(scope="module")
+def camera_stack(log_dir: Path) -> Iterator[Stack]:
+    s = start_stack(log_dir, "console-camera", ("--camera-scene", "stomach"))
+    token = s.probe.session.liveliness().declare_token(proto.alive_client_key(PROBE))
+    yield s
+    token.undeclare()
+    stop_stack(s)
+
+
+@pytest.fixture
+def camera_page(browser: Any, camera_stack: Stack) -> Iterator[Any]:
+    p = h.open_console(browser, camera_stack.url)
+    yield p
+    p.close()
+
+
+def page_frame(page: Any) -> tuple[int, np.ndarray]:
+    """The camera view's frame number and decoded image, as the page shows them."""
+    seq, src = page.evaluate(
+        "() => { const e = document.getElementById('magcap-camera');"
+        " return e && e.tagName === 'IMG' ? [Number(e.dataset.seq), e.src] : [-1, ''] }"
+    )
+    if seq < 0:
+        return seq, np.zeros((0, 0, 3))
+    return seq, decode_jpeg(base64.b64decode(src.split(",", 1)[1])).astype(float)
+
+
+def page_fractions(page: Any) -> dict[str, float]:
+    """Each landmark's fraction seen, as the checklist shows it."""
+    return page.evaluate(
+        "() => Object.fromEntries([...document.querySelectorAll('.magcap-landmark')]"
+        ".map(e => [e.dataset.landmark, Number(e.dataset.fraction)]))"
+    )
+
+
+def target(stack: Stack, position: np.ndarray, heading: np.ndarray) -> None:
+    seq = time.monotonic_ns() // 1000
+    cmd = proto.TargetCommand(
+        client=PROBE, seq=seq, position=proto.vec3(position), heading=proto.vec3(heading)
+    )
+    reply = stack.probe.command(cmd)
+    assert reply.accepted, reply.reason
+
+
+def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
+    camera_page: Any, camera_stack: Stack
+) -> None:
+    page, stack = camera_page, camera_stack
+    stomach = default_stomach()
+    h.wait_for(lambda: page_frame(page)[0] >= 0, "the camera image on the page", 60.0)
+    labels = page.evaluate(
+        "() => [...document.querySelectorAll('.magcap-landmark')].map(e => e.dataset.landmark)"
+    )
+    assert labels == ["cardia", "fundus", "body", "angulus", "antrum", "pylorus"]
+    assert stack.probe.command(proto.LeaseCommand(client=PROBE, action="take")).accepted
+    hover = stack.probe.wait_state(lambda s: s.tracking_error_m < 0.003, "hover", 60.0)
+    home = np.asarray(hover.target_position)
+
+    # At rest, consecutive frames differ little (noise-driven jitter of the hover).
+    seq0, rest0 = page_frame(page)
+    h.wait_for(lambda: page_frame(page)[0] > seq0, "a newer frame", 10.0)
+    _, rest1 = page_frame(page)
+    jitter = np.abs(rest1 - rest0).mean()
+    before = page_fractions(page)
+    assert before["pylorus"] < 0.05, before  # not seen from the hover looking down
+
+    # Toward the pylorus, looking at it: the view changes, the checklist's pylorus grows.
+    direction = stomach.pylorus_m - home
+    target(stack, home + 0.4 * direction, direction / np.linalg.norm(direction))
+    h.wait_for(
+        lambda: page_fractions(page).get("pylorus", 0.0) > before["pylorus"] + 0.05,
+        "the pylorus advancing on the checklist",
+        90.0,
+    )
+    _, moved = page_frame(page)
+    assert np.abs(moved - rest0).mean() > 3.0 * jitter + 2.0
+    after = page_fractions(page)
+    assert all(after[k] >= before[k] for k in before)  # coverage only accumulates
+    timer = page.locator("#magcap-exam-timer").text_content() or ""
+    assert timer.startswith("exam ")
