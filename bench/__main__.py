@@ -7,9 +7,15 @@ import json
 import platform
 import sys
 
-from bench import control, physics, server, ui
+from bench import camera, control, physics, server, ui
 
-GROUPS = {"physics": physics.run, "control": control.run, "server": server.run, "ui": ui.run}
+GROUPS = {
+    "physics": physics.run,
+    "control": control.run,
+    "server": server.run,
+    "ui": ui.run,
+    "camera": camera.run,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,3 +18,12 @@ def test_bench_physics_figures() -> None:
     figures = json.loads(run.stdout)
     for key in ("dipole_force_us_p50", "actuation_jacobian_us_p50"):
         assert math.isfinite(figures[key]) and figures[key] > 0
+
+
+def test_bench_camera_render_figures() -> None:
+    from bench.camera import render_figures
+
+    figures = render_figures()
+    for key in ("camera_render_ms_p50", "camera_frame_ms_p50", "camera_visible_ms_p50"):
+        assert math.isfinite(figures[key]) and figures[key] > 0
+    assert figures["camera_render_ms_p50"] >= figures["camera_frame_ms_p50"]
