@@ -5,6 +5,9 @@ singular-transition, singular-ushape) or ``all``. Each writes ``metrics.json`` a
 (paths in the x–z and y–z planes, errors, w, and joint speeds for the singular cases); ``all``
 writes one folder per experiment, RCM at 30/60/90 Hz, and ``summary.md``.
 
+``python -m sim.experiments visualization --out DIR`` measures the coverage lost when heading is
+given up, inside the stomach (:mod:`sim.experiments.visualization`).
+
 ``python -m sim.experiments sweep --out DIR ...`` runs the robustness study over a grid of
 settings (see :mod:`sim.experiments.sweep`, ``sweep --help``).
 """
@@ -42,6 +45,12 @@ def main(argv: list[str] | None = None) -> int:
         from sim.experiments.sweep import main as sweep_main
 
         return sweep_main(argv[1:])
+    if (
+        argv and argv[0] == "visualization"
+    ):  # the camera's experiment: sim/experiments/visualization.py
+        from sim.experiments.visualization import main as visualization_main
+
+        return visualization_main(argv[1:])
     parser = argparse.ArgumentParser(prog="python -m sim.experiments", description=__doc__)
     parser.add_argument("name", choices=[*EXPERIMENTS, "all", "sweep"])
     parser.add_argument("--out", required=True, type=Path)
