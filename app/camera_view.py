@@ -22,6 +22,7 @@ from server import protocol as proto
 from sim.camera.scenes import SceneMesh, scene_mesh
 from sim.errors import MagcapError
 from sim.params import Params
+from sim.scene import Scene
 
 TINT_HZ = 1.0
 """The seen-face tint is rebuilt at most this often [Hz] (the browser renders in software)."""
@@ -139,14 +140,16 @@ class CoverageTint:
     def __init__(self, server: viser.ViserServer, params: Params) -> None:
         self.server = server
         self.params = params
-        self._geometry: dict[str, SceneMesh | None] = {}
+        self._geometry: dict[Scene, SceneMesh | None] = {}
         self._handle: viser.SceneNodeHandle | None = None
         self._last_key: tuple[str, int, str] | None = None
         self._last_build = -math.inf
         self.seen_faces = 0
         """Faces tinted now."""
 
-    def _mesh(self, scene: str) -> SceneMesh | None:
+    def _mesh(self, scene: Scene | None) -> SceneMesh | None:
+        if scene is None:
+            return None
         if scene not in self._geometry:
             try:
                 self._geometry[scene] = scene_mesh(scene, self.params)

@@ -33,6 +33,7 @@ from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
 from sim.errors import MagcapError
 from sim.plant.fields import FieldModel
+from sim.scene import Scene
 
 log = logging.getLogger("server")
 
@@ -91,7 +92,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     cam.add_argument("--camera-hz", type=float, default=12.0, help="camera frames per second (12)")
     cam.add_argument(
         "--camera-scene",
-        choices=("stomach", "tank"),
+        choices=[s.value for s in Scene],
         help="what the camera sees (default: the simulation's scene)",
     )
     parser.add_argument("--log-level", default="INFO", help="logging level (INFO)")

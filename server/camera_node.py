@@ -48,6 +48,7 @@ from sim.camera import (
     visible_faces,
 )
 from sim.errors import MagcapError
+from sim.scene import Scene
 
 log = logging.getLogger("server.camera")
 
@@ -86,7 +87,7 @@ class CameraNode:
         session: zenoh.Session,
         lens_offset_m: float,
         *,
-        scene_name: str = "",
+        scene_name: Scene | None = None,
         camera: FisheyeCamera | None = None,
         limits: ViewingLimits | None = None,
         settings: CameraSettings | None = None,
@@ -225,7 +226,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--zenoh-config", metavar="FILE", help="JSON5 Zenoh config")
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="the backend's port")
-    parser.add_argument("--scene", default="tank", help="what the camera sees (tank)")
+    parser.add_argument(
+        "--scene",
+        choices=[s.value for s in Scene],
+        default=Scene.TANK.value,
+        help="what the camera sees (tank)",
+    )
     parser.add_argument("--rate-hz", type=float, default=CameraSettings.rate_hz)
     parser.add_argument("--coverage-hz", type=float, default=CameraSettings.coverage_hz)
     parser.add_argument("--size", type=int, default=160, help="image width and height [px]")
@@ -266,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
         scene,
         session,
         0.5 * params.capsule.length_m,
-        scene_name=args.scene,
+        scene_name=Scene(args.scene),
         camera=camera,
         settings=settings,
     )

@@ -51,6 +51,7 @@ from sim.estimation.localization import LocalizationStatus
 from sim.gate import JogFrame, JogKind
 from sim.plant.field_model import FieldModel
 from sim.scenario.presets import PresetState
+from sim.scene import Scene
 
 # --------------------------------------------------------------------------------------------
 # Key expressions
@@ -655,8 +656,8 @@ class CoverageReport(msgspec.Struct, frozen=True, kw_only=True):
     """Whether each landmark reached the checklist's threshold (90 % of its area)."""
     exam_started_t: float = 0.0
     """Simulation time at which this exam's coverage began (the last reset) [s]."""
-    scene: str = ""
-    """The scene whose mesh the coverage counts (``stomach`` or ``tank``)."""
+    scene: Scene | None = None
+    """The scene whose mesh the coverage counts."""
     faces: int = 0
     """Number of faces of the mesh the coverage counts (to match ``seen`` to a mesh)."""
     seen: str = ""

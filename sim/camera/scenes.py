@@ -16,6 +16,7 @@ from sim.anatomy import LANDMARKS, StomachMesh, default_stomach
 from sim.camera.scene import MucosaScene
 from sim.errors import InvalidInputError
 from sim.params import Params
+from sim.scene import Scene
 
 #: Largest edge of the tank's triangles [m].
 TANK_EDGE_M = 0.005
@@ -55,20 +56,20 @@ def stomach_mesh(stomach: StomachMesh | None = None) -> SceneMesh:
     )
 
 
-def scene_mesh(name: str, params: Params) -> SceneMesh:
-    """The geometry of the scene ``name`` (``tank`` or ``stomach``).
+def scene_mesh(name: Scene | str, params: Params) -> SceneMesh:
+    """The geometry of the scene ``name`` (:class:`sim.scene.Scene`).
 
     Raises:
         InvalidInputError: an unknown scene name.
     """
-    if name == "tank":
-        return tank_mesh(params)
-    if name == "stomach":
-        return stomach_mesh()
-    raise InvalidInputError("scene", name, "'tank' or 'stomach'")
+    try:
+        scene = Scene(name)
+    except ValueError:
+        raise InvalidInputError("scene", name, f"one of {[s.value for s in Scene]}") from None
+    return tank_mesh(params) if scene is Scene.TANK else stomach_mesh()
 
 
-def camera_scene(name: str, params: Params) -> MucosaScene:
+def camera_scene(name: Scene | str, params: Params) -> MucosaScene:
     """The ray-casting scene of ``name`` (see :func:`scene_mesh`)."""
     geometry = scene_mesh(name, params)
     return MucosaScene(geometry.mesh, geometry.face_landmarks, geometry.landmarks)
