@@ -48,9 +48,11 @@ def test_frames_show_the_published_pose_and_coverage_resets(tmp_path) -> None:
         assert image.shape == (info.height, info.width, 3) == (160, 160, 3)
         assert info.fov_deg == 156.0
         # the frame was rendered from a state that was published: same t, same pose
-        states = {s.t: s for _, s in list(op.states)}
-        assert info.t in states
-        s = states[info.t]
+        s = wait_for(
+            lambda: next((s for _, s in reversed(op.states) if s.t == info.t), None),
+            f"the state of t = {info.t} the frame was rendered from",
+            5.0,
+        )
         assert info.position == s.capsule_position and info.orientation == s.capsule_orientation
         heading = np.asarray(s.capsule_heading)
         lens = np.asarray(info.lens_position) - np.asarray(info.position)
