@@ -49,7 +49,7 @@ def test_frames_show_the_published_pose_and_coverage_resets(tmp_path) -> None:
         assert info.fov_deg == 156.0
         # the frame was rendered from a state that was published: same t, same pose
         s = wait_for(
-            lambda: next((s for _, s in reversed(op.states) if s.t == info.t), None),
+            lambda: next((s for _, s in reversed(list(op.states)) if s.t == info.t), None),
             f"the state of t = {info.t} the frame was rendered from",
             5.0,
         )
