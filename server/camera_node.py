@@ -52,6 +52,10 @@ from sim.scene import Scene
 
 log = logging.getLogger("server.camera")
 
+NICENESS = 5
+"""The node lowers its scheduling priority by this much: on a busy machine the control loop
+goes first, the frames wait."""
+
 
 @dataclass(frozen=True)
 class CameraSettings:
@@ -252,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
+    os.nice(NICENESS)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())

@@ -18,6 +18,7 @@ from sim.experiments.log import RunLog
 from sim.params import Params, load_params
 from sim.plant.fields import FieldModel
 from sim.scenario.maneuvers import Maneuver
+from sim.scene import Scene
 from sim.simulation import Simulation, SimulationConfig
 
 
@@ -36,6 +37,7 @@ class RunSettings:
             (0 = the paper's exact minimization).
         settle_s: Time to lift off and settle before the maneuver [s].
         tail_s: Time logged after the maneuver's end [s].
+        scene: Where the capsule swims (the paper's experiments: the tank).
     """
 
     localization_hz: float = 90.0
@@ -47,6 +49,7 @@ class RunSettings:
     heading_damping: float | None = None
     settle_s: float = 20.0
     tail_s: float = 2.0
+    scene: Scene = Scene.TANK
 
 
 def simulation_for(settings: RunSettings, params: Params | None = None, arm=None) -> Simulation:
@@ -55,6 +58,7 @@ def simulation_for(settings: RunSettings, params: Params | None = None, arm=None
         sensor=SensorConfig(rate_hz=settings.localization_hz, noise_std_m=settings.noise_std_m),
         controller=_controller_config(settings),
         seed=settings.seed,
+        scene=settings.scene,
     )
     return Simulation(params or load_params(), config, arm=arm)
 

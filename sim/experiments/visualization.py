@@ -4,7 +4,8 @@ The paper gives up the capsule's heading near the arm's singularities to keep fo
 argues that a capsule camera's wide field of view (156°) still sees the mucosa. This experiment
 measures it inside the stomach phantom (:mod:`sim.anatomy`, the camera of :mod:`sim.camera`).
 
-Runs (closed loop, headless, the paper's singular settings: r = 60°/s, exact heading cost):
+Runs (closed loop, headless, the capsule inside the stomach's walls, the paper's singular
+settings for its maneuvers: r = 60°/s, exact heading cost):
 
 - the paper's singular maneuvers: ``singular-levitate`` (w3 = 20), ``singular-transition``,
   ``singular-ushape``, around the tank centre, which is the phantom's home point (mid-body);
@@ -59,6 +60,7 @@ from sim.experiments.runner import RunSettings, simulation_for
 from sim.frames import quaternion_from_matrix, rotation_from_vector
 from sim.scenario.maneuvers import ManeuverName
 from sim.scenario.presets import make_maneuver
+from sim.scene import Scene
 
 SAMPLE_EVERY = 5
 #: The paper's singular settings (sim.experiments.suite): r = 60°/s, exact heading cost.
@@ -354,7 +356,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settle-s", type=float, default=10.0)
     args = parser.parse_args(argv)
     settings = RunSettings(
-        localization_hz=args.localization_hz, seed=args.seed, settle_s=args.settle_s
+        localization_hz=args.localization_hz,
+        seed=args.seed,
+        settle_s=args.settle_s,
+        scene=Scene.STOMACH,
     )
     metrics = run(args.out, settings)
     print(json.dumps({k: v for k, v in metrics.items() if k != "runs"}, indent=2))
