@@ -27,7 +27,7 @@ from viser.extras import ViserUrdf
 from app import field_lines
 from server import protocol as proto
 from sim.arm.model import robot_data_dir
-from sim.frames import quaternion_z_to
+from sim.frames import quaternion_z_to, rotation_from_wxyz
 from sim.params import Params
 
 FORCE_SCALE_M_PER_N = 30.0
@@ -167,18 +167,6 @@ def load_urdf(params: Params, mesh_cell_m: float = MESH_CELL_M) -> yourdfpy.URDF
             if isinstance(mesh, trimesh.Trimesh):
                 geometry[name] = simplify(mesh, mesh_cell_m)
     return urdf
-
-
-def rotation_from_wxyz(wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(wxyz, dtype=float) / np.linalg.norm(wxyz)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def fov_cone(tip_z_m: float, fov_deg: float, slant_m: float) -> trimesh.Trimesh:

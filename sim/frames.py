@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from sim.errors import InvalidInputError
+
 
 def rotation_from_vector(rotvec: np.ndarray) -> np.ndarray:
     """Rotation matrix of a rotation vector [rad] (Rodrigues)."""
@@ -68,3 +70,25 @@ def quaternion_z_to(direction: np.ndarray) -> np.ndarray:
 def angle_between(a: np.ndarray, b: np.ndarray) -> float:
     """Angle between two vectors [rad], robust near 0 and π."""
     return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(np.dot(a, b)))
+
+
+def rotation_from_wxyz(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (world from body) of a unit quaternion (w, x, y, z); normalises it.
+
+    Raises:
+        InvalidInputError: not 4 finite numbers with a nonzero norm.
+    """
+    arr = np.asarray(q, dtype=float)
+    if arr.shape != (4,) or not np.isfinite(arr).all():
+        raise InvalidInputError("orientation_wxyz", q, "4 finite numbers (w, x, y, z)")
+    n = float(np.linalg.norm(arr))
+    if n < 1e-9:
+        raise InvalidInputError("orientation_wxyz", q, "a nonzero quaternion")
+    w, x, y, z = arr / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )

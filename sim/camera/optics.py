@@ -22,34 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.errors import InvalidInputError, OutOfRangeError
+from sim.frames import rotation_from_wxyz
 from sim.validation import vector3
 
 #: Field of view of the capsule camera [deg] (PillCam SB2).
 FOV_DEG = 156.0
 #: Default image size [px] (square: the image circle fills its width).
 DEFAULT_SIZE_PX = 160
-
-
-def rotation_from_wxyz(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (world from body) of a unit quaternion (w, x, y, z); normalises it.
-
-    Raises:
-        InvalidInputError: not 4 finite numbers with a nonzero norm.
-    """
-    arr = np.asarray(q, dtype=float)
-    if arr.shape != (4,) or not np.isfinite(arr).all():
-        raise InvalidInputError("orientation_wxyz", q, "4 finite numbers (w, x, y, z)")
-    n = float(np.linalg.norm(arr))
-    if n < 1e-9:
-        raise InvalidInputError("orientation_wxyz", q, "a nonzero quaternion")
-    w, x, y, z = arr / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 @dataclass(frozen=True)

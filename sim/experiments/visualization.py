@@ -54,10 +54,9 @@ from sim.camera import (
     camera_pose,
     visible_faces,
 )
-from sim.camera.optics import rotation_from_wxyz
 from sim.camera.scenes import stomach_mesh
 from sim.experiments.runner import RunSettings, simulation_for
-from sim.frames import quaternion_from_matrix, rotation_from_vector
+from sim.frames import quaternion_from_matrix, rotation_from_vector, rotation_from_wxyz
 from sim.scenario.maneuvers import ManeuverName
 from sim.scenario.presets import make_maneuver
 from sim.scene import Scene

@@ -81,6 +81,8 @@ def test_scene_applies_a_state(urdf, params: Params) -> None:
         state = example_state()
         scene.update(state)
         np.testing.assert_allclose(scene.capsule.position, state.capsule_position, atol=1e-4)
+        # the full orientation (roll included), not the heading's shortest arc
+        np.testing.assert_allclose(scene.capsule.wxyz, state.capsule_orientation, atol=1e-4)
         np.testing.assert_allclose(scene.gizmo.position, state.target_position, atol=1e-4)
         np.testing.assert_allclose(
             scene.forces.points[0, 1] - scene.forces.points[0, 0],
