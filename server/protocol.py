@@ -594,6 +594,9 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Localization settings and health."""
     field_model: FieldModel
     """Field model used as the simulation's truth."""
+    scene: Scene = Scene.TANK
+    """Where the capsule swims: ``"stomach"`` (the phantom, for rehearsal) or ``"tank"`` (the
+    paper's experiments); fixed for the backend's life (``python -m server --scene``)."""
     estop: bool
     """True while the e-stop is engaged."""
     lease: str | None
@@ -937,6 +940,7 @@ __all__ = [
     "Quat",
     "ProtocolError",
     "RejectCode",
+    "Scene",
     "Reply",
     "ResetCommand",
     "State",
