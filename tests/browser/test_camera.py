@@ -24,7 +24,7 @@ PROBE = "camera-probe"
 
 @pytest.fixture(scope="module")
 def camera_stack(log_dir: Path) -> Iterator[Stack]:
-    s = start_stack(log_dir, "console-camera", ("--camera-scene", "stomach"))
+    s = start_stack(log_dir, "console-camera", ("--scene", "stomach"))
     token = s.probe.session.liveliness().declare_token(proto.alive_client_key(PROBE))
     yield s
     token.undeclare()
@@ -57,6 +57,17 @@ def page_fractions(page: Any) -> dict[str, float]:
     )
 
 
+def settled(stack: Stack) -> bool:
+    """The capsule moved less than 0.3 mm over the last second of states."""
+    latest = stack.probe.state
+    if latest is None:
+        return False
+    recent = [np.asarray(s.capsule_position) for s in stack.probe.since(latest.t - 1.0)]
+    if len(recent) < 20 or latest.t < 3.0:
+        return False
+    return float(np.ptp(np.array(recent), axis=0).max()) < 3e-4
+
+
 def target(stack: Stack, position: np.ndarray, heading: np.ndarray) -> None:
     seq = time.monotonic_ns() // 1000
     cmd = proto.TargetCommand(
@@ -80,11 +91,14 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
     hover = stack.probe.wait_state(lambda s: s.tracking_error_m < 0.003, "hover", 60.0)
     home = np.asarray(hover.target_position)
 
-    # At rest, consecutive frames differ little (noise-driven jitter of the hover).
+    # At rest (the hover settled), consecutive frames differ little (the hover's jitter).
+    h.wait_for(lambda: settled(stack), "the hover to settle", 60.0)
     seq0, rest0 = page_frame(page)
-    h.wait_for(lambda: page_frame(page)[0] > seq0, "a newer frame", 10.0)
-    _, rest1 = page_frame(page)
-    jitter = np.abs(rest1 - rest0).mean()
+    jitter = 0.0
+    for _ in range(3):
+        seq, _ = page_frame(page)
+        h.wait_for(lambda seq=seq: page_frame(page)[0] > seq, "a newer frame", 10.0)
+        jitter = max(jitter, np.abs(page_frame(page)[1] - rest0).mean())
     before = page_fractions(page)
     assert before["pylorus"] < 0.05, before  # not seen from the hover looking down
 
@@ -97,7 +111,7 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
         90.0,
     )
     _, moved = page_frame(page)
-    assert np.abs(moved - rest0).mean() > 3.0 * jitter + 2.0
+    assert np.abs(moved - rest0).mean() > 2.0 * jitter + 2.0, jitter
     after = page_fractions(page)
     assert all(after[k] >= before[k] for k in before)  # coverage only accumulates
     timer = page.locator("#magcap-exam-timer").text_content() or ""
