@@ -96,3 +96,80 @@ def test_no_camera_flag_leaves_the_camera_out(tmp_path) -> None:
         c.wait_sim_time(1.0)
         time.sleep(1.0)
         assert cam.frames == [] and "starting the camera process" not in proc.log()
+
+
+def test_node_renders_new_states_only_and_starts_a_new_exam_on_reset_or_restart() -> None:
+    """In process: a Zenoh peer publishes states of known poses before a flat wall."""
+    import msgspec
+
+    from server.camera_node import CameraNode
+    from server.zenoh_config import backend_config, client_config
+    from sim.camera import MucosaScene
+    from sim.frames import quaternion_z_to
+    from tests.camera.standins import flat_wall
+    from tests.server.harness import free_port
+    from tests.server.test_protocol import example_state
+
+    port = free_port()
+    source = zenoh.open(backend_config(port))
+    node_session = zenoh.open(client_config(port))
+    wall = flat_wall(0.03, 0.3, cells=60)  # z = 30 mm, the capsule looks along +z
+    node = CameraNode(MucosaScene(wall), node_session, 0.0)
+    frames: list[proto.CameraFrame] = []
+    reports: list[proto.CoverageReport] = []
+    subs = [
+        source.declare_subscriber(
+            proto.KEY_CAMERA_NODE_CAMERA,
+            lambda s: frames.append(proto.decode_camera_frame(s.attachment)),
+        ),
+        source.declare_subscriber(
+            proto.KEY_CAMERA_NODE_COVERAGE,
+            lambda s: reports.append(proto.decode_coverage(s.payload)),
+        ),
+    ]
+    state_pub = source.declare_publisher(proto.KEY_STATE)
+    event_pub = source.declare_publisher(proto.KEY_EVENTS)
+    up = tuple(float(x) for x in quaternion_z_to(np.array([0.0, 0.0, 1.0])))
+
+    def publish(seq: int, t: float, x_m: float) -> None:
+        state = msgspec.structs.replace(
+            example_state(seq), t=t, capsule_position=(x_m, 0.0, 0.0), capsule_orientation=up
+        )
+        state_pub.put(proto.encode(state))
+        wait_for(lambda: node._latest is not None and node._latest.seq == seq, "the state", 5.0)
+
+    def seen_x() -> np.ndarray:
+        return wall.triangles_center[node.coverage.seen][:, 0]
+
+    try:
+        time.sleep(0.5)  # the sessions have met
+        assert not node.step(report=True)  # nothing yet
+        publish(1, 10.0, -0.1)
+        assert node.step(report=True)
+        assert not node.step(report=False)  # the same sample: no new frame
+        wait_for(lambda: frames, "the frame at the source", 5.0)
+        assert frames[-1].t == 10.0 and frames[-1].position == (-0.1, 0.0, 0.0)
+        wait_for(lambda: reports, "a report", 5.0)
+        assert node.coverage.total > 0 and seen_x().max() < 0.0  # the wall's −x part
+        publish(2, 11.0, 0.1)
+        node.step(report=False)
+        assert seen_x().min() < 0.0 < seen_x().max()  # accumulated: both parts
+        publish(3, 5.0, 0.1)  # the clock went back: a restarted backend
+        node.step(report=True)
+        assert seen_x().min() > 0.0  # only what this pose sees
+        wait_for(lambda: reports[-1].exam_started_t == 5.0, "the new exam's report", 5.0)
+        publish(4, 6.0, -0.1)
+        event = proto.Event(
+            t=6.0, client="op", command=proto.CommandName.RESET, seq=1, accepted=True,
+            reason=None, code=None, w_now=None, w_predicted=None,
+        )  # fmt: skip
+        event_pub.put(proto.encode(event))
+        wait_for(lambda: node._reset_pending.is_set(), "the reset event", 5.0)
+        node.step(report=True)
+        assert seen_x().max() < 0.0  # cleared, then this pose's view only
+    finally:
+        node.close()
+        for sub in subs:
+            sub.undeclare()
+        node_session.close()
+        source.close()
