@@ -83,8 +83,12 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
     page, stack = camera_page, camera_stack
     stomach = default_stomach()
     h.wait_for(lambda: page_frame(page)[0] >= 0, "the camera image on the page", 60.0)
-    labels = page.evaluate(
-        "() => [...document.querySelectorAll('.magcap-landmark')].map(e => e.dataset.landmark)"
+    labels = h.wait_for(
+        lambda: page.evaluate(
+            "() => [...document.querySelectorAll('.magcap-landmark')].map(e => e.dataset.landmark)"
+        ),
+        "the checklist",
+        30.0,
     )
     assert labels == ["cardia", "fundus", "body", "angulus", "antrum", "pylorus"]
     assert stack.probe.command(proto.LeaseCommand(client=PROBE, action="take")).accepted

@@ -79,6 +79,7 @@ def test_holding_a_jog_button_moves_continuously(page: Any, stack: Stack) -> Non
     if stack.probe.state.estop:
         go_home(page, stack)
     before = stack.probe.state.target_position[0]
+    h.button(page, "-X").scroll_into_view_if_needed()  # below the camera view on a small page
     box = h.button(page, "-X").bounding_box()
     page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     page.mouse.down()
