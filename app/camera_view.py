@@ -47,12 +47,13 @@ def exam_clock(seconds: float) -> str:
 def camera_html(jpeg: bytes, frame: proto.CameraFrame) -> str:
     """The view: the JPEG as a data URI, w and the heading flag over it."""
     src = "data:image/jpeg;base64," + base64.b64encode(jpeg).decode("ascii")
+    from app.panel import GateZone, gate_zone  # the panel's zones (imported late: no cycle)
+
     w = "" if frame.w is None else f"w {frame.w:.3g}"
     low = (
         frame.w is not None
         and frame.w_threshold is not None
-        and frame.w_threshold > 0
-        and frame.w < 2.0 * frame.w_threshold
+        and gate_zone(frame.w, frame.w_threshold) is not GateZone.COMFORTABLE
     )
     flag = (
         '<div id="magcap-camera-flag" style="position:absolute;bottom:6px;left:0;right:0;'
@@ -83,7 +84,7 @@ def checklist_html(report: proto.CoverageReport | None) -> str:
     rows = []
     for name in names:
         fraction = report.landmarks[name]
-        done = report.complete.get(name, fraction >= 0.9)
+        done = report.complete.get(name, False)
         mark = "✔" if done else "○"
         color = "#2f9e44" if done else "#868e96"
         rows.append(
