@@ -2,9 +2,12 @@
 
 :class:`MucosaScene` holds the mesh the camera sees (the stomach wall, or a test geometry), its
 per-face data (centroids, normals, areas, landmark labels) and an Embree scene for first-hit
-queries. Embree works in float32, so the scene is built relative to the mesh's own centre
-(world coordinates of ≈ 0.5 m would leave ≈ 0.03 µm of float32 resolution anyway; local ones keep
-it finer). Hits agree with trimesh's pure-numpy ray test (``tests/camera/test_scene.py``).
+queries. It calls embreex's scene directly (``trimesh.ray.has_embree`` is what trimesh reports
+for the same package): one call returns the first hit's face, distance and barycentric
+coordinates, which trimesh's wrapper would split into several. Embree works in float32, so the
+scene is built relative to the mesh's own centre (world coordinates of ≈ 0.5 m would leave
+≈ 0.03 µm of float32 resolution anyway; local ones keep it finer). Hits agree with trimesh's
+pure-numpy ray test (``tests/camera/test_scene.py``).
 """
 
 from __future__ import annotations
