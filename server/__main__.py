@@ -101,6 +101,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         choices=[s.value for s in Scene],
         help="what the camera sees (default: the simulation's scene)",
     )
+    cam.add_argument(
+        "--camera-zenoh-config",
+        metavar="FILE",
+        help="the camera process's own client config (like a console's); required with "
+        "--zenoh-config, whose file is the backend's (its listen endpoints, its credentials)",
+    )
     parser.add_argument("--log-level", default="INFO", help="logging level (INFO)")
     args = parser.parse_args(argv)
     if args.record and args.replay:
@@ -146,12 +152,18 @@ def start_camera(args: argparse.Namespace) -> subprocess.Popen | None:
     """The camera node as a child process connected to this backend (None with --no-camera)."""
     if args.no_camera or args.replay:
         return None
+    if args.zenoh_config and not args.camera_zenoh_config:
+        log.warning(
+            "camera not started: with --zenoh-config, give the camera its own client config "
+            "(--camera-zenoh-config FILE, like a console's; its account needs magcap/node/*)"
+        )
+        return None
     cmd = [sys.executable, "-m", "server.camera_node", "--parent-pid", str(os.getpid())]
     cmd += ["--rate-hz", str(args.camera_hz), "--log-level", args.log_level]
     scene = args.camera_scene or str(getattr(args, "scene", None) or "tank")
     cmd += ["--scene", scene]
-    if args.zenoh_config:
-        cmd += ["--zenoh-config", args.zenoh_config]
+    if args.camera_zenoh_config:
+        cmd += ["--zenoh-config", args.camera_zenoh_config]
     else:
         cmd += ["--port", str(args.port)]
     log.info("starting the camera process")

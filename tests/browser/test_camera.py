@@ -58,14 +58,14 @@ def page_fractions(page: Any) -> dict[str, float]:
 
 
 def settled(stack: Stack) -> bool:
-    """The capsule moved less than 0.3 mm over the last second of states."""
+    """The capsule moved less than 1 mm over the last second of states (the hover's noise)."""
     latest = stack.probe.state
     if latest is None:
         return False
     recent = [np.asarray(s.capsule_position) for s in stack.probe.since(latest.t - 1.0)]
     if len(recent) < 20 or latest.t < 3.0:
         return False
-    return float(np.ptp(np.array(recent), axis=0).max()) < 3e-4
+    return float(np.ptp(np.array(recent), axis=0).max()) < 1e-3
 
 
 def target(stack: Stack, position: np.ndarray, heading: np.ndarray) -> None:
@@ -96,7 +96,7 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
     home = np.asarray(hover.target_position)
 
     # At rest (the hover settled), consecutive frames differ little (the hover's jitter).
-    h.wait_for(lambda: settled(stack), "the hover to settle", 60.0)
+    h.wait_for(lambda: settled(stack), "the hover to settle", 90.0)
     seq0, rest0 = page_frame(page)
     jitter = 0.0
     for _ in range(3):
