@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from server import protocol as proto
 from server.zenoh_config import backend_config, client_config
 from tests.server.harness import ROOT, BackendProcess, Client, free_port, wait_for
 
@@ -169,5 +170,47 @@ def test_tls_with_user_password(tmp_path: Path) -> None:
         with pytest.raises(zenoh.ZError):
             zenoh.open(plain)
         assert time.monotonic() - start < 10
+    finally:
+        assert proc.stop() == 0, proc.log()
+
+
+def test_camera_account_publishes_frames_through_the_access_control(tmp_path: Path) -> None:
+    """The camera process logs in with its own file; observers see its frames, relayed."""
+    port = free_port()
+    passwords = accounts(tmp_path)
+    passwords["camera"] = secrets.token_hex(8)
+    (tmp_path / "magcap-users.txt").write_text("".join(f"{u}:{p}\n" for u, p in passwords.items()))
+    for sub in ("observer", "camera"):
+        (tmp_path / sub).mkdir()
+    config = adapt(
+        "acl-backend.json5",
+        tmp_path,
+        {
+            "tcp/127.0.0.1:7447": f"tcp/127.0.0.1:{port}",
+            '"magcap-users.txt"': f'"{tmp_path / "magcap-users.txt"}"',
+        },
+    )
+    camera_file = adapt(
+        "acl-console.json5",
+        tmp_path / "camera",
+        {
+            "tcp/127.0.0.1:7447": f"tcp/127.0.0.1:{port}",
+            'user: "observer"': 'user: "camera"',
+            "CHANGE-ME": passwords["camera"],
+        },
+    )
+    args = ["--zenoh-config", str(config), "--camera-zenoh-config", str(camera_file)]
+    proc = BackendProcess(port, args, tmp_path / "acl-camera.log").start()
+    try:
+        observer_cfg = console_config(tmp_path, port, "observer", passwords["observer"], "observer")
+        with Client(port, "watcher", config=observer_cfg) as observer:
+            frames: list[proto.CameraFrame] = []
+            observer.session.declare_subscriber(
+                proto.KEY_CAMERA, lambda s: frames.append(proto.decode_camera_frame(s.attachment))
+            )
+            observer.wait_state(lambda s: True, 30.0)
+            wait_for(lambda: len(frames) >= 3, "camera frames through the ACL", 60.0)
+            assert frames[-1].width == 160
+        assert proc.alive(), proc.log()
     finally:
         assert proc.stop() == 0, proc.log()
