@@ -20,7 +20,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from bench import anatomy, control, physics, server, ui
+from bench import anatomy, camera, control, physics, server, ui
 
 GROUPS: dict[str, ModuleType] = {
     "physics": physics,
@@ -28,6 +28,7 @@ GROUPS: dict[str, ModuleType] = {
     "anatomy": anatomy,
     "server": server,
     "ui": ui,
+    "camera": camera,
 }
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"

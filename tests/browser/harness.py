@@ -108,9 +108,12 @@ class Proc:
             return ""
 
 
-def backend_proc(port: int, log_dir: Path, env: dict[str, str] | None = None) -> Proc:
-    """``python -m server`` in real time on ``port`` (``env``: extra environment variables)."""
-    args = ["-m", "server", "--port", str(port), "--speed", "1"]
+def backend_proc(
+    port: int, log_dir: Path, extra: tuple[str, ...] = (), env: dict[str, str] | None = None
+) -> Proc:
+    """``python -m server`` in real time on ``port`` (with ``extra`` arguments; ``env``: extra
+    environment variables)."""
+    args = ["-m", "server", "--port", str(port), "--speed", "1", *extra]
     return Proc(f"server-{port}", args, log_dir, env)
 
 
