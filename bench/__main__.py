@@ -83,7 +83,7 @@ def markdown(figures: dict[str, Any]) -> str:
         f"Measured {figures['date']} on {figures['cpu']} ({figures['cores']} cores, "
         f"Python {figures['python']}); 1-minute load average {figures['load_before']} before, "
         f"{figures['load_after']} after (above the core count, other processes competed for the "
-        "machine). `python -m bench --markdown` regenerates this table."
+        "machine). `python -m bench --readme README.md` regenerates this table."
     )
     return "\n".join(lines)
 
