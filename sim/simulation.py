@@ -4,7 +4,10 @@ One :meth:`Simulation.step_control` advances one control period (40 ms at 25 Hz)
 integrates at its rate (1 kHz) while the servo moves the arm toward the last joint command and
 the sensor samples the capsule; measurements are fused by the EKF as they are delivered; then
 the controller computes the next joint command from the estimate. The controller sees only
-what a real one would: joint angles, and localized positions through the EKF.
+what a real one would: joint angles, and localized positions through the EKF. With heading
+sensing (a 5-DOF localizer, ``SensorConfig.heading_sensing``) the measured headings go through
+:class:`sim.estimation.heading_filter.HeadingFilter` and the controller closes the heading loop
+on its estimate; without it heading is open loop, as in the paper.
 
 Safety handled here (the backend adds leases, floods and the wire): e-stop holds the arm until
 :meth:`reset`; localization loss (no accepted measurement for ``localization_timeout_s``) holds
@@ -24,9 +27,11 @@ from sim.arm.servo import JointServo
 from sim.controller.capsule_controller import CapsuleController, ControllerConfig, ControlStep
 from sim.estimation.ekf import CapsuleEKF, EKFConfig
 from sim.estimation.estimator_model import ModelAcceleration
+from sim.estimation.heading_filter import HeadingFilter, HeadingModel
 from sim.estimation.localization import PositionSensor, SensorConfig
 from sim.gate import GateDecision, GateLimits, JogFrame, JogKind, gate_jog, gate_target, w_at
 from sim.magnetics.dipole import aligned_heading
+from sim.magnetics.dipole_fast import dipole_h
 from sim.params import Params, load_params
 from sim.plant.capsule import CapsulePlant
 from sim.plant.fields import FieldModel, MagnetState, magnet_state, make_field
@@ -34,6 +39,8 @@ from sim.scenario.maneuvers import Maneuver
 from sim.scenario.presets import PresetRunner, PresetState, hover_configuration
 
 DOWN = np.array([0.0, 0.0, -1.0])
+#: Smallest heading noise σ the filter is told [rad]: an ideal sensor is fused as a 0.05° one.
+HEADING_SIGMA_FLOOR_RAD = math.radians(0.05)
 
 
 class LocalizationStatus(StrEnum):
@@ -112,6 +119,7 @@ class Simulation:
         self.sensor = PositionSensor(self.config.sensor, seed=self.config.seed)
         self.controller = CapsuleController(self.arm, self.params, self.config.controller)
         self._model = ModelAcceleration(self.params, self.plant.body)
+        self._heading_model = HeadingModel.from_body(self.plant.body)
         self._q_hover = hover_configuration(self.arm, self.params)
         self.restart()
 
@@ -134,6 +142,7 @@ class Simulation:
         self.ekf = CapsuleEKF(
             start, t_s=0.0, position_std_m=0.005, config=EKFConfig(max_step_s=0.025)
         )
+        self.heading_filter = HeadingFilter(h0, self._heading_model, t_s=0.0)
         self.controller.reset()
         self._set_target(np.asarray(self.params.scene.tank_center_m, dtype=float), DOWN.copy())
         self.preset: PresetRunner | None = None
@@ -233,6 +242,9 @@ class Simulation:
         if sensor is not None:
             new = replace(new, sensor=sensor)
             self.sensor.reconfigure(sensor)
+            if sensor.heading_sensing and not self.config.sensor.heading_sensing:
+                # Switched on: start from the modelled heading, now (eq. 7).
+                self.heading_filter.reset(self._model_heading(), t_s=self._t)
         if controller is not None:
             new = replace(new, controller=controller)
             self.controller.config = controller
@@ -277,12 +289,16 @@ class Simulation:
             if moving and k % every == 0:
                 self._magnet = MagnetState.between(start, end, k / n)
             if self._t + 1e-9 >= sensor.next_sample_s:
-                sensor.sample(self._t, self.plant.position_m)
+                heading = self.plant.heading if sensor.config.heading_sensing else None
+                sensor.sample(self._t, self.plant.position_m, heading)
             for meas in sensor.deliver(self._t):
                 self._fuse(meas)
         self._magnet = end
         self._model.set_magnet(self._magnet.position_m, self._magnet.dipole)
         self.ekf.predict_to(self._t, self._model)
+        heading_sensing = cfg.sensor.heading_sensing
+        if heading_sensing:
+            self.heading_filter.predict_to(self._t, self._model_field())
         lost = self.ekf.time_since_update_s > cfg.localization_timeout_s
         self.localization = LocalizationStatus.LOST if lost else LocalizationStatus.OK
         v_ref = None
@@ -304,6 +320,8 @@ class Simulation:
             self.target_position_m,
             self.target_heading,
             v_target_m_s=v_ref,
+            heading_estimate=self.heading_filter.heading if heading_sensing else None,
+            heading_rate_rad_s=self.heading_filter.angular_velocity_rad_s if heading_sensing else None,
         )
         self.servo.command(step.q_command_rad)
         self.last_step = step
@@ -318,6 +336,32 @@ class Simulation:
         # would gate out the honest model mismatch (actual vs aligned heading, drag).
         sigma = max(meas.noise_std_m, 5e-5)
         self.ekf.update(meas.position_m, sigma, t_measured_s=meas.t_measured_s)
+        if meas.heading is not None and self.config.sensor.heading_sensing:
+            hf = self.heading_filter
+            if meas.t_measured_s > hf.t_s:
+                hf.predict_to(meas.t_measured_s, self._model_field())
+            # Likewise an ideal heading sensor is fused as a 0.05° one.
+            sigma_h = max(meas.heading_noise_std_rad, HEADING_SIGMA_FLOOR_RAD)
+            hf.update(meas.heading, sigma_h, t_measured_s=meas.t_measured_s)
+
+    def _model_field(self) -> np.ndarray:
+        """The controller's field model at the estimated capsule position: the point dipole at
+        the magnet's current pose [A/m] (what the heading filter predicts with)."""
+        r = self.ekf.position_m - self._magnet.position_m
+        m = self.params.actuator.dipole_moment_a_m2 * self._magnet.dipole
+        return np.array(dipole_h(*r.tolist(), *m.tolist()))
+
+    def _model_heading(self) -> np.ndarray:
+        """Eq. (7) at the estimated position: the field heading the paper's controller assumes."""
+        return aligned_heading(self.ekf.position_m - self._magnet.position_m, self._magnet.dipole)
+
+    @property
+    def heading_estimate(self) -> np.ndarray:
+        """The capsule heading the controller works with: the heading filter's with heading
+        sensing, else the modelled field heading (eq. 7)."""
+        if self.config.sensor.heading_sensing:
+            return self.heading_filter.heading.copy()
+        return self._model_heading()
 
     # -- observation ----------------------------------------------------------------------------
 
@@ -340,9 +384,7 @@ class Simulation:
             capsule_heading=state.heading,
             capsule_position_estimate_m=est.copy(),
             capsule_velocity_estimate_m_s=self.ekf.velocity_m_s.copy(),
-            capsule_heading_estimate=aligned_heading(
-                est - self._magnet.position_m, self._magnet.dipole
-            ),
+            capsule_heading_estimate=self.heading_estimate,
             target_position_m=self.target_position_m.copy(),
             target_heading=self.target_heading.copy(),
             w=self._w,

@@ -7,6 +7,10 @@ One control tick:
        total force f_d (zero when holding still: the magnet then cancels the apparent weight);
        δf_d = f_d − F_f(p̂_c, q), the change the arm must make.
     3. δh_d: the rotation from the heading estimated with eq. (7) to the wanted heading, capped.
+       With a measured heading (a 5-DOF localizer) the wanted field heading is the target
+       corrected by the PI law of :mod:`sim.controller.heading_loop` on the error between the
+       target and the *estimated* heading (closed-loop heading); without one, the target
+       (the paper's open loop).
     4. Solve min ‖∂h/∂q δq − δh_d‖ s.t. ∂f/∂q δq = δf_d, ‖W δq‖ ≤ r·T (eqs. 20–22) via
        :func:`solve_step` on v = W δq, force rows scaled by 1/‖f_m‖ (eq. 16) for conditioning.
     5. Enforce joint speed and position limits on δq.
@@ -18,12 +22,13 @@ w = sqrt(det(B Bᵀ)) (eq. 34) is reported on the nondimensional B: the force ro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from sim.arm.model import ArmMagnet
 from sim.arm.system import SystemJacobians, system_jacobians
+from sim.controller.heading_loop import HeadingLoop, HeadingLoopGains
 from sim.controller.lsq import (
     StepSolution,
     StepStatus,
@@ -87,6 +92,8 @@ class ControllerConfig:
             moves at the bound r all the time (≈ 57°/s RMS at 0.5 mm noise). λ = 0.3 cuts
             that to ≈ 15°/s with the same position error, for ≈ 0.5–1° more heading error
             (measured on the hover and the experiments).
+        heading_loop: Gains of the closed-loop heading law (used only when the step is given a
+            heading estimate; :mod:`sim.controller.heading_loop`).
     """
 
     control_rate_hz: float = 25.0
@@ -103,6 +110,7 @@ class ControllerConfig:
     max_heading_step_rad: float = math.radians(2.0)
     joint_margin_rad: float = 0.02
     heading_damping: float = 0.3
+    heading_loop: HeadingLoopGains = field(default_factory=HeadingLoopGains)
 
     def __post_init__(self) -> None:
         for name in ("control_rate_hz", "r_rad_s", "max_force_change_n", "max_heading_step_rad"):
@@ -126,6 +134,8 @@ class ControllerConfig:
         w = np.asarray(self.weights, dtype=float)
         if w.shape != (6,) or not np.isfinite(w).all() or (w <= 0).any():
             raise OutOfRangeError("weights", self.weights, "6 positive finite weights")
+        if not isinstance(self.heading_loop, HeadingLoopGains):
+            raise OutOfRangeError("heading_loop", self.heading_loop, "a HeadingLoopGains")
 
     @property
     def period_s(self) -> float:
@@ -157,6 +167,10 @@ class ControlStep:
         force_residual_n: ‖∂f/∂q δq − δf_d‖ after limits [N].
         heading_residual_rad: ‖∂h/∂q δq − δh_d‖ after limits.
         limited: Joint speed or position limits cut the step.
+        heading_reference: The field heading the step aimed at: the target (open loop) or the
+            target corrected by the heading loop (closed loop).
+        heading_error_estimate_rad: Angle from the estimated heading to the target [rad] in
+            closed loop; None in open loop (no heading measured).
     """
 
     q_command_rad: np.ndarray
@@ -170,6 +184,8 @@ class ControlStep:
     force_residual_n: float
     heading_residual_rad: float
     limited: bool
+    heading_reference: np.ndarray | None = None
+    heading_error_estimate_rad: float | None = None
 
 
 def _norm(v: np.ndarray) -> float:
@@ -254,11 +270,14 @@ class CapsuleController:
         self.config = config or ControllerConfig()
         self._integral_n = np.zeros(3)
         self._v_filtered = np.zeros(3)
+        self._heading_loop = HeadingLoop(self.config.heading_loop)
+        self._heading_given_up = False
         self._f_w = params.capsule.apparent_weight_vector_n
         self._derive_from_config()
 
     def _derive_from_config(self) -> None:
         cfg = self.config
+        self._heading_loop.gains = cfg.heading_loop
         self._w_inv = 1.0 / np.asarray(cfg.weights, dtype=float)
         self._unweighted = bool(np.all(self._w_inv == 1.0))
         # The limits _limit enforces, as floats: [rad] with the margin, [rad] per tick.
@@ -276,6 +295,13 @@ class CapsuleController:
         """Forget the integral and filter states (new session, after e-stop)."""
         self._integral_n = np.zeros(3)
         self._v_filtered = np.zeros(3)
+        self._heading_loop.reset()
+        self._heading_given_up = False
+
+    @property
+    def heading_loop(self) -> HeadingLoop:
+        """The closed-loop heading law and its integral state."""
+        return self._heading_loop
 
     def wanted_force(
         self,
@@ -321,9 +347,12 @@ class CapsuleController:
         *,
         integrate: bool = True,
         v_target_m_s: np.ndarray | None = None,
+        heading_estimate: np.ndarray | None = None,
+        heading_rate_rad_s: np.ndarray | None = None,
     ) -> ControlStep:
         """One control tick; see the module docstring. ``v_target_m_s``: the reference's
-        velocity [m/s] when it moves (feed-forward on the D term)."""
+        velocity [m/s] when it moves (feed-forward on the D term). ``heading_estimate``: the
+        filtered measured heading (unit vector) for closed-loop heading; None = open loop."""
         for name, vec in (
             ("p_est_m", p_est_m),
             ("v_est_m_s", v_est_m_s),
@@ -340,7 +369,18 @@ class CapsuleController:
         df_norm = math.sqrt(float(delta_f @ delta_f))
         if df_norm > cfg.max_force_change_n:
             delta_f *= cfg.max_force_change_n / df_norm
-        delta_h = heading_step(h_model, h_target, cfg.max_heading_step_rad)
+        h_ref, heading_error = h_target, None
+        if heading_estimate is not None:
+            if np.shape(heading_estimate) != (3,):
+                raise ShapeError("heading_estimate", heading_estimate, "a unit 3-vector")
+            h_ref, heading_error = self._heading_loop.reference(
+                np.asarray(heading_estimate, dtype=float),
+                np.asarray(h_target, dtype=float),
+                cfg.period_s,
+                integrate and not self._heading_given_up,
+                heading_rate_rad_s,
+            )
+        delta_h = heading_step(h_model, h_ref, cfg.max_heading_step_rad)
         dq, sol = constrained_joint_step(
             jac, delta_f, delta_h, self._w_inv, cfg.r_step_rad, damping=cfg.heading_damping
         )
@@ -352,12 +392,15 @@ class CapsuleController:
         )
         dq, limited = self._limit(q_rad, dq, jac, delta_f, delta_h)
         heading_residual = _norm(jac.j_fa[3:] @ dq - delta_h)
+        sacrificed = sol.status in (StepStatus.INFEASIBLE_BALL, StepStatus.RANK_DEFICIENT) or (
+            sol.heading_sacrificed and heading_residual > HEADING_GIVEN_UP_RAD
+        )
+        self._heading_given_up = sacrificed
         return ControlStep(
             q_command_rad=np.asarray(q_rad) + dq,
             dq_rad=dq,
             w=w,
-            heading_sacrificed=sol.status in (StepStatus.INFEASIBLE_BALL, StepStatus.RANK_DEFICIENT)
-            or (sol.heading_sacrificed and heading_residual > HEADING_GIVEN_UP_RAD),
+            heading_sacrificed=sacrificed,
             status=sol.status,
             force_model_n=f_model,
             force_wanted_n=f_wanted,
@@ -365,6 +408,8 @@ class CapsuleController:
             force_residual_n=_norm(jac.j_fa[:3] @ dq - delta_f),
             heading_residual_rad=heading_residual,
             limited=limited,
+            heading_reference=h_ref,
+            heading_error_estimate_rad=heading_error,
         )
 
     def _limit(

@@ -1,13 +1,21 @@
 """Simulated capsule localization: the paper's camera triangulation as a noisy, late, lossy sensor.
 
 The paper (sec. 3) triangulates the capsule's position with two orthogonal cameras at 90 Hz
-(also 60 and 30 Hz). :class:`PositionSensor` stands in for that system inside the plant loop:
+(also 60 and 30 Hz). :class:`PositionSensor` stands in for that system inside the plant loop.
+With ``heading_sensing`` it is a 5-DOF localizer (as magnetic localizers in the field are, which
+estimate the capsule magnet's position and the direction of its moment): each sample then also
+carries the measured heading, taken at the same instant and delivered, delayed and lost with the
+position (one pose per sample).
 
 * samples are due at the times ``k / rate_hz`` (k = 0, 1, ...); the plant calls
   :meth:`PositionSensor.sample` at its own rate (≥ 1 kHz) and the sensor takes a sample at the
   first call at or after each due time, stamped with that call's time ``t_s`` (the instant whose
   true position it saw), so the sample count per second is exact and the stamp is honest;
 * each sample is the true position plus independent Gaussian noise, σ per world axis [m];
+* with heading sensing, the true heading (unit vector) turned by a rotation vector perpendicular
+  to it whose two components are independent Gaussians of σ ``heading_noise_std_rad`` each (the
+  noise "per axis" of a unit vector: it has two); that noise comes from a stream of its own, so
+  switching heading sensing on or off leaves the position noise as it was;
 * it is delivered ``latency_s`` after it was taken (:meth:`PositionSensor.deliver`);
 * it is lost with probability ``dropout_probability``, and always lost when either its
   measurement time or its delivery time lies in a scheduled outage window
@@ -27,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.errors import NonFiniteError, OutOfRangeError, ShapeError
-from sim.validation import scalar_in_range, vector3
+from sim.validation import scalar_in_range, unit_vector3, vector3
 
 #: The paper's localization rates [Hz]; 90 Hz is its default.
 PAPER_RATES_HZ = (30.0, 60.0, 90.0)
@@ -37,6 +45,10 @@ RATE_RANGE_HZ = (1.0, 1000.0)
 NOISE_RANGE_M = (0.0, 0.05)
 #: Valid latencies [s].
 LATENCY_RANGE_S = (0.0, 1.0)
+#: Valid heading noise standard deviations per tangent axis [rad] (0 = exact headings; ≤ 30°).
+HEADING_NOISE_RANGE_RAD = (0.0, math.radians(30.0))
+#: Default heading noise of the 5-DOF localizer [rad]: 1° per axis.
+HEADING_NOISE_STD_RAD = math.radians(1.0)
 #: Slack on time comparisons [s]: plant clocks built by summing steps drift by far less.
 TIME_TOLERANCE_S = 1e-9
 
@@ -75,6 +87,11 @@ class SensorConfig:
         dropout_probability: Probability in [0, 1] that a sample is lost, independently.
         outages: Scheduled windows ``(t_start_s, t_end_s)`` [s], half open, in which nothing is
             measured and nothing is delivered. Stored sorted, as a tuple of float pairs.
+        heading_sensing: Whether each sample also measures the capsule's heading (a 5-DOF
+            localizer); off by default (the paper's 3-DOF position localization).
+        heading_noise_std_rad: σ of the heading noise per tangent axis [rad], in
+            ``HEADING_NOISE_RANGE_RAD`` (default 1°; 0 gives exact headings). Used only with
+            ``heading_sensing``.
 
     Raises:
         OutOfRangeError, NonFiniteError, ShapeError: a field is invalid (the error names it).
@@ -85,6 +102,8 @@ class SensorConfig:
     latency_s: float = 0.0
     dropout_probability: float = 0.0
     outages: tuple[tuple[float, float], ...] = field(default=())
+    heading_sensing: bool = False
+    heading_noise_std_rad: float = HEADING_NOISE_STD_RAD
 
     def __post_init__(self) -> None:
         # Frozen: normalised values go in through object.__setattr__.
@@ -102,6 +121,16 @@ class SensorConfig:
             scalar_in_range("dropout_probability", self.dropout_probability, 0.0, 1.0),
         )
         set_(self, "outages", _outage_windows(self.outages))
+        if not isinstance(self.heading_sensing, bool | np.bool_):
+            raise OutOfRangeError("heading_sensing", self.heading_sensing, "True or False")
+        set_(self, "heading_sensing", bool(self.heading_sensing))
+        set_(
+            self,
+            "heading_noise_std_rad",
+            scalar_in_range(
+                "heading_noise_std_rad", self.heading_noise_std_rad, *HEADING_NOISE_RANGE_RAD
+            ),
+        )
 
     def in_outage(self, t_s: float) -> bool:
         """Whether time ``t_s`` [s] lies in one of the outage windows."""
@@ -110,23 +139,46 @@ class SensorConfig:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Measurement:
-    """One delivered position sample.
+    """One delivered sample: a position, and a heading when the sensor measures it.
 
     Attributes:
         t_measured_s: Time the capsule was at the measured position [s].
         t_delivered_s: Time the sample becomes available, ``t_measured_s + latency_s`` [s].
         position_m: Measured capsule position, world frame [m], shape (3,), read-only.
         noise_std_m: The noise σ per axis [m] it was taken with (for the filter's R).
+        heading: Measured heading, world frame, unit vector of shape (3,), read-only; None
+            without heading sensing.
+        heading_noise_std_rad: The heading noise σ per tangent axis [rad] it was taken with
+            (0 without heading sensing).
     """
 
     t_measured_s: float
     t_delivered_s: float
     position_m: np.ndarray
     noise_std_m: float
+    heading: np.ndarray | None = None
+    heading_noise_std_rad: float = 0.0
+
+
+def perturbed_heading(heading: np.ndarray, sigma_rad: float, normal3: np.ndarray) -> np.ndarray:
+    """``heading`` turned by the tangent rotation ``σ · (n − (n·h) h)`` (``n = normal3``).
+
+    With ``n`` three independent standard normals, the projection onto the tangent plane has two
+    independent standard-normal components in any orthonormal tangent basis: the measured
+    heading's angular error has σ per tangent axis (its angle is Rayleigh distributed).
+    """
+    h = heading / math.sqrt(float(heading @ heading))
+    t = sigma_rad * (normal3 - float(normal3 @ h) * h)
+    angle = math.sqrt(float(t @ t))
+    if angle < 1e-15:
+        return h.copy()
+    z = math.cos(angle) * h + (math.sin(angle) / angle) * t
+    return z / math.sqrt(float(z @ z))
 
 
 class PositionSensor:
-    """Noisy, delayed, lossy position sensor sampled from inside the plant loop.
+    """Noisy, delayed, lossy position (and optionally heading) sensor sampled from inside the
+    plant loop.
 
     Call :meth:`sample` every plant step with the true position and :meth:`deliver` whenever
     the consumer wants what has arrived. Both are nearly free when nothing is due (a couple of
@@ -136,7 +188,8 @@ class PositionSensor:
         config: Sensor settings.
         seed: Seed of the sensor's own ``numpy.random.Generator`` (noise and dropouts), or a
             Generator to use directly. Every due sample draws the same numbers whether or not it
-            is dropped, so changing the dropout settings does not reshuffle the noise.
+            is dropped, so changing the dropout settings does not reshuffle the noise. The heading
+            noise has a stream of its own, spawned from this one's seed.
     """
 
     def __init__(
@@ -144,6 +197,8 @@ class PositionSensor:
     ) -> None:
         self._config = SensorConfig() if config is None else self._checked_config(config)
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        # Spawning derives a child seed without drawing from the position stream.
+        self._heading_rng = self._rng.spawn(1)[0]
         self._queue: list[tuple[float, int, Measurement]] = []
         self._seq = 0
         self.reset()
@@ -217,13 +272,17 @@ class PositionSensor:
 
     # -- plant side ---------------------------------------------------------------------------
 
-    def sample(self, t_s: float, true_position_m: object) -> Measurement | None:
-        """Offer the true position at plant time ``t_s`` [s]; take a sample if one is due.
+    def sample(
+        self, t_s: float, true_position_m: object, true_heading: object = None
+    ) -> Measurement | None:
+        """Offer the true pose at plant time ``t_s`` [s]; take a sample if one is due.
 
         Args:
             t_s: Plant time [s], non-decreasing between calls (see :meth:`reset`).
             true_position_m: True capsule position, world frame [m], shape (3,). Only read (and
                 checked) when a sample is due, which keeps the common call cheap.
+            true_heading: True capsule heading, world frame, unit vector (3,): required when
+                the sensor measures heading (read only when a sample is due), ignored otherwise.
 
         Returns:
             The sample taken and queued, or ``None`` if none was due or it was lost. A queued
@@ -240,20 +299,30 @@ class PositionSensor:
         self._last_t_s = t
         if t < self._next_sample_s - TIME_TOLERANCE_S:
             return None
-        return self._take(t, true_position_m)
+        return self._take(t, true_position_m, true_heading)
 
     def _bad_time(self, t: float) -> None:
         if math.isnan(t):
             raise NonFiniteError("t_s", t, "a finite time [s]")
         raise OutOfRangeError("t_s", t, f"a time ≥ the previous call's ({self._last_t_s!r} s)")
 
-    def _take(self, t: float, true_position_m: object) -> Measurement | None:
+    def _take(self, t: float, true_position_m: object, true_heading: object) -> Measurement | None:
         if not math.isfinite(t):
             raise NonFiniteError("t_s", t, "a finite time [s]")
         p = vector3("true_position_m", true_position_m)
         if p.shape != (3,):
             raise ShapeError("true_position_m", true_position_m, "an array of shape (3,)")
         cfg = self._config
+        heading = None
+        if cfg.heading_sensing:
+            h = unit_vector3("true_heading", true_heading)
+            if h.shape != (3,):
+                raise ShapeError("true_heading", true_heading, "a unit vector of shape (3,)")
+            # Drawn for every due sample, like the position noise.
+            heading = perturbed_heading(
+                h, cfg.heading_noise_std_rad, self._heading_rng.standard_normal(3)
+            )
+            heading.flags.writeable = False
         self._taken += 1
         self._last_sample_s = t
         self._next_sample_s = self._grid_after(t)
@@ -269,7 +338,14 @@ class PositionSensor:
             return None
         z = p + cfg.noise_std_m * noise
         z.flags.writeable = False
-        m = Measurement(t, t_delivered, z, cfg.noise_std_m)
+        m = Measurement(
+            t,
+            t_delivered,
+            z,
+            cfg.noise_std_m,
+            heading,
+            cfg.heading_noise_std_rad if heading is not None else 0.0,
+        )
         # A heap, not a FIFO: after a latency change, samples may overtake earlier ones.
         heapq.heappush(self._queue, (t_delivered, self._seq, m))
         self._seq += 1

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -52,6 +53,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--control-hz", type=float, default=25.0)
     parser.add_argument("--settle-s", type=float, default=20.0, help="lift-off and settling time")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes for 'all'")
+    parser.add_argument(
+        "--heading-sensing",
+        action="store_true",
+        help="5-DOF localizer: closed-loop heading ('all' runs open and closed loop side by side)",
+    )
+    parser.add_argument(
+        "--heading-noise-deg", type=float, default=1.0, help="heading σ per axis [°] (1)"
+    )
     args = parser.parse_args(argv)
     if not 1.0 <= args.localization_hz <= 1000.0:
         parser.error(f"--localization-hz must be in [1, 1000], got {args.localization_hz}")
@@ -61,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--control-hz must be in [1, 200], got {args.control_hz}")
     if args.settle_s < 0:
         parser.error(f"--settle-s must be ≥ 0, got {args.settle_s}")
+    if not 0.0 <= args.heading_noise_deg <= 30.0:
+        parser.error(f"--heading-noise-deg must be in [0, 30], got {args.heading_noise_deg}")
     settings = RunSettings(
         localization_hz=args.localization_hz,
         noise_std_m=args.noise_mm / 1e3,
@@ -68,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         control_rate_hz=args.control_hz,
         settle_s=args.settle_s,
+        heading_sensing=args.heading_sensing,
+        heading_noise_std_rad=math.radians(args.heading_noise_deg),
     )
     start = time.perf_counter()
     if args.name != "all":

@@ -3,6 +3,8 @@
 Each run: the capsule starts on the tank floor; the loop lifts it to the maneuver's first
 reference and lets it settle (``settle_s``); then the maneuver plays and every control tick is
 logged. Errors are measured between the capsule's *true* position and the reference.
+``heading_sensing`` runs the closed-loop heading (a 5-DOF localizer, the heading filter and the
+PI heading law); without it heading is open loop, as in the paper.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.controller.capsule_controller import ControllerConfig
-from sim.estimation.localization import SensorConfig
+from sim.estimation.localization import HEADING_NOISE_STD_RAD, SensorConfig
 from sim.experiments.log import RunLog
 from sim.params import Params, load_params
 from sim.plant.fields import FieldModel
@@ -36,6 +38,9 @@ class RunSettings:
             (0 = the paper's exact minimization).
         settle_s: Time to lift off and settle before the maneuver [s].
         tail_s: Time logged after the maneuver's end [s].
+        heading_sensing: The localizer also measures heading and the controller closes the
+            heading loop on its estimate (closed loop); False is the paper's open loop.
+        heading_noise_std_rad: σ of the measured heading per tangent axis [rad].
     """
 
     localization_hz: float = 90.0
@@ -47,12 +52,19 @@ class RunSettings:
     heading_damping: float | None = None
     settle_s: float = 20.0
     tail_s: float = 2.0
+    heading_sensing: bool = False
+    heading_noise_std_rad: float = HEADING_NOISE_STD_RAD
 
 
 def simulation_for(settings: RunSettings, params: Params | None = None, arm=None) -> Simulation:
     config = SimulationConfig(
         field_model=settings.field_model,
-        sensor=SensorConfig(rate_hz=settings.localization_hz, noise_std_m=settings.noise_std_m),
+        sensor=SensorConfig(
+            rate_hz=settings.localization_hz,
+            noise_std_m=settings.noise_std_m,
+            heading_sensing=settings.heading_sensing,
+            heading_noise_std_rad=settings.heading_noise_std_rad,
+        ),
         controller=_controller_config(settings),
         seed=settings.seed,
     )

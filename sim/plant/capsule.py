@@ -164,6 +164,7 @@ class CapsulePlant:
             ]
         )
         self._omega2 = 0.0
+        self._torque_bias = np.zeros(3)
         self.reset()
 
     # -- state --------------------------------------------------------------------------------
@@ -232,6 +233,27 @@ class CapsulePlant:
         return self._s[:3].copy()
 
     @property
+    def heading(self) -> np.ndarray:
+        """The capsule's principal axis, world frame (what :attr:`state` holds, without building
+        it)."""
+        _, _, _, _, _, _, qw, qx, qy, qz = self._s[:10].tolist()
+        return np.array(_rotate(qw, qx, qy, qz, 0.0, 0.0, 1.0))
+
+    @property
+    def torque_bias_nm(self) -> np.ndarray:
+        """A constant external torque [N·m] about the centre, world frame, applied at every step
+        (default zero): an unmodelled disturbance such as a tether's pull or an off-centre mass.
+        Not cleared by :meth:`reset`."""
+        return self._torque_bias.copy()
+
+    @torque_bias_nm.setter
+    def torque_bias_nm(self, value: object) -> None:
+        arr = vector3("torque_bias_nm", value)
+        if arr.shape != (3,):
+            raise InvalidInputError("torque_bias_nm", value, "a 3-vector [N·m]")
+        self._torque_bias = arr.astype(float)
+
+    @property
     def last_force_n(self) -> Wrench:
         """Forces [N] of the last substep by origin (world frame), for the console's arrows."""
         fm, _, ext, drag, _, contact, _ = self._last.reshape(7, 3).copy()
@@ -279,19 +301,19 @@ class CapsulePlant:
             magnet_state: The actuator (and wrist) pose; ``None`` = no magnet.
             n_steps: Number of steps (≥ 1).
             external_force_n: Extra world-frame force [N] at the centre (a push), held over the
-                steps; for tests and the console.
+                steps; for tests and the console. (:attr:`torque_bias_nm` adds a torque.)
         """
         if magnet_state is not None and not isinstance(magnet_state, MagnetState):
             raise InvalidInputError("magnet_state", magnet_state, "a MagnetState or None")
         if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
             raise OutOfRangeError("n_steps", n_steps, "an integer ≥ 1")
-        if external_force_n is None:
-            ext = np.zeros(3)
-        else:
-            ext = vector3("external_force_n", external_force_n)
-            if ext.shape != (3,):
+        ext = np.zeros(6)
+        if external_force_n is not None:
+            force = vector3("external_force_n", external_force_n)
+            if force.shape != (3,):
                 raise InvalidInputError("external_force_n", external_force_n, "a 3-vector [N]")
-            ext = ext.astype(float)
+            ext[:3] = force
+        ext[3:] = self._torque_bias
         n = int(n_steps)
         if magnet_state is None:
             sources = _NO_SOURCES

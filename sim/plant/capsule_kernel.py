@@ -13,6 +13,8 @@ Data layout (float64 arrays, built by :class:`sim.plant.capsule.CapsulePlant`):
   body, angular velocity [rad/s] (body frame). Body +z = the capsule's principal axis.
 * ``body`` (:data:`BODY_FIELDS`,): the :class:`sim.plant.body_model.CapsuleBody` constants.
 * ``box`` (8,): tank minimum (3) and maximum (3) corners [m], contact slop [m], Baumgarte β.
+* ``ext`` (6,): external force [N] and torque [N·m] about the centre, world frame, held over the
+  call (pushes and disturbances; zero in normal operation).
 * ``sources`` (k, 6): point dipoles (position [m], moment [A·m²]) whose field the capsule feels
   (the actuator, then any induced dipoles of the DISTORTED model); k = 0 for no magnet.
 * ``last`` (21,): world-frame parts of the last substep: magnetic force, magnetic torque,
@@ -174,9 +176,11 @@ def substep(s, w, has_magnet, pa, ext, body, box, dt, last):
     fbx = r00 * fx + r10 * fy + r20 * fz
     fby = r01 * fx + r11 * fy + r21 * fz
     fbz = r02 * fx + r12 * fy + r22 * fz
-    tbx = r00 * tmx + r10 * tmy + r20 * tmz
-    tby = r01 * tmx + r11 * tmy + r21 * tmz
-    tbz = r02 * tmx + r12 * tmy + r22 * tmz
+    # Magnetic plus external torque (the external part is exactly zero in normal operation).
+    ttx, tty, ttz = tmx + ext[3], tmy + ext[4], tmz + ext[5]
+    tbx = r00 * ttx + r10 * tty + r20 * ttz
+    tby = r01 * ttx + r11 * tty + r21 * ttz
+    tbz = r02 * ttx + r12 * tty + r22 * ttz
     vbx = r00 * vx + r10 * vy + r20 * vz
     vby = r01 * vx + r11 * vy + r21 * vz
     vbz = r02 * vx + r12 * vy + r22 * vz
