@@ -395,6 +395,17 @@ class Panel:
             "Localization (Hz)", LOCALIZATION_RATES_HZ, initial_value="90"
         )
         self.loc_noise = gui.add_number("Noise σ (mm)", 0.0, min=0.0, step=0.1)
+        self.heading_sensing = gui.add_checkbox(
+            "Heading sensing", False, hint="5-DOF localizer: closed-loop heading"
+        )
+        self.heading_noise = gui.add_number(
+            "Heading σ (°)",
+            1.0,
+            min=0.0,
+            max=math.degrees(proto.HEADING_NOISE_RANGE_RAD[1]),
+            step=0.1,
+            hint="heading measurement noise per axis",
+        )
         self.field_model = gui.add_dropdown(
             "Truth field",
             [m.value for m in proto.FieldModelName],
@@ -411,6 +422,8 @@ class Panel:
         for name, handle in (
             ("localization_hz", self.loc_rate),
             ("noise_std_m", self.loc_noise),
+            ("heading_sensing", self.heading_sensing),
+            ("heading_noise_std_rad", self.heading_noise),
             ("field_model", self.field_model),
             ("weights", self.weights_force),
             ("weights", self.weights_heading),
@@ -443,6 +456,10 @@ class Panel:
             settings["localization_hz"] = float(self.loc_rate.value)
         if "noise_std_m" in self._dirty_settings:
             settings["noise_std_m"] = float(self.loc_noise.value) * 1e-3
+        if "heading_sensing" in self._dirty_settings:
+            settings["heading_sensing"] = bool(self.heading_sensing.value)
+        if "heading_noise_std_rad" in self._dirty_settings:
+            settings["heading_noise_std_rad"] = math.radians(float(self.heading_noise.value))
         if "field_model" in self._dirty_settings:
             settings["field_model"] = proto.FieldModelName(self.field_model.value)
         if "weights" in self._dirty_settings:
@@ -617,7 +634,12 @@ class Panel:
             (
                 "localization",
                 f"{loc.rate_hz:g} Hz · σ {1e3 * loc.noise_std_m:.2f} mm · "
-                f'<span style="color:{loc_color}">{loc.status.value}</span>'
+                + (
+                    f"heading σ {math.degrees(loc.heading_noise_std_rad or 0.0):.2f}° · "
+                    if loc.heading_sensing
+                    else ""
+                )
+                + f'<span style="color:{loc_color}">{loc.status.value}</span>'
                 f" · age {1e3 * loc.age_s:.0f} ms",
             ),
             ("truth field", s.field_model.value),
@@ -666,6 +688,13 @@ class Panel:
             self.loc_rate.value = rate
         if "noise_std_m" not in dirty:
             self.loc_noise.value = round(1e3 * s.localization.noise_std_m, 4)
+        if "heading_sensing" not in dirty:
+            self.heading_sensing.value = bool(s.localization.heading_sensing)
+        if (
+            s.localization.heading_noise_std_rad is not None
+            and "heading_noise_std_rad" not in dirty
+        ):
+            self.heading_noise.value = round(math.degrees(s.localization.heading_noise_std_rad), 4)
         if "field_model" not in dirty:
             self.field_model.value = s.field_model.value
         if s.weights is not None and "weights" not in dirty:

@@ -6,6 +6,7 @@ Examples::
     python -m server --port 7500 --speed 2 # twice real time on another loopback port
     python -m server --free-run            # as fast as possible (tests)
     python -m server --record session.jsonl
+    python -m server --heading-sensing     # 5-DOF localizer: closed-loop heading
     python -m server --replay session.jsonl
     python -m server --zenoh-config deploy.json5   # TLS, user/password, access control...
 
@@ -60,6 +61,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     sim.add_argument("--localization-hz", type=float, help="localization rate [Hz] (90)")
     sim.add_argument("--noise-std-m", type=float, help="localization noise per axis [m] (0.0005)")
     sim.add_argument(
+        "--heading-sensing",
+        action="store_true",
+        help="5-DOF localizer: measure heading too and close the heading loop on it",
+    )
+    sim.add_argument(
+        "--heading-noise-std-rad",
+        type=float,
+        help="heading measurement noise per axis [rad] (0.01745 = 1°; 0 to 0.5236)",
+    )
+    sim.add_argument(
         "--outage",
         action="append",
         type=_window,
@@ -113,6 +124,10 @@ def _simulation(args: argparse.Namespace):
         sensor["noise_std_m"] = args.noise_std_m
     if args.outage:
         sensor["outages"] = tuple(args.outage)
+    if args.heading_sensing:
+        sensor["heading_sensing"] = True
+    if args.heading_noise_std_rad is not None:
+        sensor["heading_noise_std_rad"] = args.heading_noise_std_rad
     if sensor:
         config = replace(config, sensor=replace(config.sensor, **sensor))
     sim = Simulation(config=config)

@@ -345,6 +345,10 @@ class CommandHandler:
             sensor["rate_hz"] = float(cmd.localization_hz)
         if cmd.noise_std_m is not None:
             sensor["noise_std_m"] = float(cmd.noise_std_m)
+        if cmd.heading_sensing is not None:
+            sensor["heading_sensing"] = bool(cmd.heading_sensing)
+        if cmd.heading_noise_std_rad is not None:
+            sensor["heading_noise_std_rad"] = float(cmd.heading_noise_std_rad)
         if sensor:
             changes["sensor"] = replace(cfg.sensor, **sensor)
         controller = {}

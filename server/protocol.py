@@ -39,6 +39,7 @@ from sim.errors import (
     ProtocolError,
     ShapeError,
 )
+from sim.estimation.localization import HEADING_NOISE_RANGE_RAD
 from sim.gate import JogFrame, JogKind  # the gate's own enums: one definition for both layers
 
 # --------------------------------------------------------------------------------------------
@@ -150,6 +151,10 @@ NonNegative = Annotated[float, msgspec.Meta(ge=0.0)]
 """A float >= 0, validated on decoding."""
 Positive = Annotated[float, msgspec.Meta(gt=0.0)]
 """A float > 0, validated on decoding."""
+HeadingNoise = Annotated[
+    float, msgspec.Meta(ge=HEADING_NOISE_RANGE_RAD[0], le=HEADING_NOISE_RANGE_RAD[1])
+]
+"""A heading noise σ per tangent axis [rad], 0 to 30° (the sensor's valid range)."""
 
 
 def vec3(values: Any) -> Vec3:
@@ -364,6 +369,12 @@ class ConfigCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields
     heading_damping: NonNegative | None = None
     """λ of the damped heading cost ‖A v − b‖² + λ ‖v‖² (>= 0; 0 = the paper's exact
     minimization)."""
+    heading_sensing: bool | None = None
+    """True: the localizer also measures the capsule's heading (a 5-DOF localizer) and the
+    controller closes the heading loop on its filtered estimate; false: the paper's open-loop
+    heading (position-only localization)."""
+    heading_noise_std_rad: HeadingNoise | None = None
+    """Heading measurement noise, σ per tangent axis [rad], 0 to 0.5236 (30°); 0 = exact."""
 
 
 CONFIG_SETTINGS = (
@@ -374,6 +385,8 @@ CONFIG_SETTINGS = (
     "weights",
     "r",
     "heading_damping",
+    "heading_sensing",
+    "heading_noise_std_rad",
 )
 """The settings a :class:`ConfigCommand` may carry."""
 
@@ -521,6 +534,10 @@ class Localization(msgspec.Struct, frozen=True, kw_only=True):
     """Whether measurements are arriving."""
     age_s: float
     """Time since the last measurement [s]."""
+    heading_sensing: bool = False
+    """True when the localizer also measures heading (closed-loop heading)."""
+    heading_noise_std_rad: float | None = None
+    """Heading measurement noise, σ per tangent axis [rad] (the setting, also when off)."""
 
 
 class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
@@ -547,7 +564,8 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     capsule_velocity_estimate: Vec3
     """Estimated capsule velocity [m/s]."""
     capsule_heading_estimate: Vec3
-    """Estimated heading (unit vector): the modelled field direction at the estimate (eq. 7)."""
+    """Estimated heading (unit vector): the heading filter's with heading sensing, else the
+    modelled field direction at the estimated position (eq. 7)."""
     target_position: Vec3
     """Commanded capsule position [m]."""
     target_heading: Vec3
@@ -789,6 +807,7 @@ __all__ = [
     "COMMAND_NAMES",
     "COMMAND_TYPES",
     "CONFIG_SETTINGS",
+    "HEADING_NOISE_RANGE_RAD",
     "HOLD_REFRESH_S",
     "HOLD_TIMEOUT_S",
     "KEY_ALIVE_ALL",

@@ -74,6 +74,8 @@ def build_state(
             noise_std_m=float(cfg.sensor.noise_std_m),
             status=proto.LocalizationStatus(snap.localization.value),
             age_s=float(age),
+            heading_sensing=bool(cfg.sensor.heading_sensing),
+            heading_noise_std_rad=float(cfg.sensor.heading_noise_std_rad),
         ),
         field_model=proto.FieldModelName(cfg.field_model.value),
         estop=bool(snap.estop),

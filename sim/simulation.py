@@ -321,7 +321,6 @@ class Simulation:
             self.target_heading,
             v_target_m_s=v_ref,
             heading_estimate=self.heading_filter.heading if heading_sensing else None,
-            heading_rate_rad_s=self.heading_filter.angular_velocity_rad_s if heading_sensing else None,
         )
         self.servo.command(step.q_command_rad)
         self.last_step = step

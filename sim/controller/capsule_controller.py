@@ -348,7 +348,6 @@ class CapsuleController:
         integrate: bool = True,
         v_target_m_s: np.ndarray | None = None,
         heading_estimate: np.ndarray | None = None,
-        heading_rate_rad_s: np.ndarray | None = None,
     ) -> ControlStep:
         """One control tick; see the module docstring. ``v_target_m_s``: the reference's
         velocity [m/s] when it moves (feed-forward on the D term). ``heading_estimate``: the
@@ -378,7 +377,6 @@ class CapsuleController:
                 np.asarray(h_target, dtype=float),
                 cfg.period_s,
                 integrate and not self._heading_given_up,
-                heading_rate_rad_s,
             )
         delta_h = heading_step(h_model, h_ref, cfg.max_heading_step_rad)
         dq, sol = constrained_joint_step(

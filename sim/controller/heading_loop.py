@@ -46,14 +46,13 @@ class HeadingLoopGains:
         error_clip_rad: The integral sees the error clipped to this angle [rad].
     """
 
-    kp: float = 0.02
-    ki_per_s: float = 1.5
-    kd_s: float = 0.0
+    kp: float = 0.0
+    ki_per_s: float = 0.5
     integral_limit_rad: float = math.radians(20.0)
-    error_clip_rad: float = math.radians(3.0)
+    error_clip_rad: float = math.radians(1.0)
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki_per_s", "kd_s", "integral_limit_rad", "error_clip_rad"):
+        for name in ("kp", "ki_per_s", "integral_limit_rad", "error_clip_rad"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise OutOfRangeError(name, value, "a non-negative finite number")
@@ -101,7 +100,6 @@ class HeadingLoop:
         heading_target: np.ndarray,
         period_s: float,
         integrate: bool,
-        angular_velocity_rad_s: np.ndarray | None = None,
     ) -> tuple[np.ndarray, float]:
         """``(h_ref, error_rad)``: the field heading to aim at, and the estimated error angle.
 
@@ -123,6 +121,4 @@ class HeadingLoop:
                 rho_i *= g.integral_limit_rad / norm
             self._integral = rho_i
         rho = g.kp * e + self._integral
-        if angular_velocity_rad_s is not None and g.kd_s > 0.0:
-            rho = rho - g.kd_s * angular_velocity_rad_s
         return rotate(heading_target, rho), angle

@@ -5,6 +5,11 @@ singular-transition, singular-ushape) or ``all``. Each writes ``metrics.json`` a
 (paths in the x–z and y–z planes, errors, w, and joint speeds for the singular cases); ``all``
 writes one folder per experiment, RCM at 30/60/90 Hz, and ``summary.md``.
 
+``--heading-sensing`` gives the localizer a heading channel (σ ``--heading-noise-deg`` per axis)
+and closes the heading loop on the filtered estimate. A single experiment then runs closed loop;
+``all`` runs both, the paper's open loop in DIR/NAME and the closed loop in DIR/closed-loop/NAME,
+and ``summary.md`` puts them side by side.
+
 ``python -m sim.experiments sweep --out DIR ...`` runs the robustness study over a grid of
 settings (see :mod:`sim.experiments.sweep`, ``sweep --help``).
 """
@@ -17,11 +22,12 @@ import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 from sim.experiments.runner import RunSettings
 from sim.experiments.suite import EXPERIMENTS, rcm_rates, run_experiment
-from sim.experiments.summary import summary_markdown
+from sim.experiments.summary import CLOSED_LOOP_DIR, summary_markdown
 from sim.plant.fields import FieldModel
 
 
@@ -87,15 +93,29 @@ def main(argv: list[str] | None = None) -> int:
         _, metrics = _one((args.name, args.out, settings))
         print(json.dumps({k: v for k, v in metrics.items() if k != "runs"}, indent=2))
         return 0
-    jobs = [(name, args.out / name, settings) for name in EXPERIMENTS if name != "rcm"]
+    # Open loop (the paper) always, in DIR/NAME; with --heading-sensing also the closed loop, in
+    # DIR/closed-loop/NAME, with the same seed (the position noise streams are the same).
+    modes = {"open": (args.out, replace(settings, heading_sensing=False))}
+    if settings.heading_sensing:
+        modes["closed"] = (args.out / CLOSED_LOOP_DIR, settings)
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        rcm_future = pool.submit(rcm_rates, args.out, settings)
-        others = dict(pool.map(_one, jobs))
-        rcm = rcm_future.result()
-    for hz, m in rcm.items():
-        _write(args.out / f"rcm-{hz:g}hz", m)
-    results = {"rcm": rcm[90.0], **others}
-    (args.out / "summary.md").write_text(summary_markdown(results, rcm, settings))
+        rcm_futures = {mode: pool.submit(rcm_rates, out, st) for mode, (out, st) in modes.items()}
+        jobs = {
+            mode: [(name, out / name, st) for name in EXPERIMENTS if name != "rcm"]
+            for mode, (out, st) in modes.items()
+        }
+        # Executor.map submits every job at once: both modes share the pool's workers.
+        pending = {mode: pool.map(_one, runs) for mode, runs in jobs.items()}
+        others = {mode: dict(done) for mode, done in pending.items()}
+        rcm = {mode: future.result() for mode, future in rcm_futures.items()}
+    results = {}
+    for mode, (out, _) in modes.items():
+        for hz, m in rcm[mode].items():
+            _write(out / f"rcm-{hz:g}hz", m)
+        results[mode] = {"rcm": rcm[mode][90.0], **others[mode]}
+    (args.out / "summary.md").write_text(
+        summary_markdown(results["open"], rcm["open"], settings, closed=results.get("closed"))
+    )
     print((args.out / "summary.md").read_text())
     print(f"wall {time.perf_counter() - start:.1f} s")
     return 0

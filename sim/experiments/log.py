@@ -18,6 +18,7 @@ class RunLog:
     p_ref_m: list[np.ndarray] = field(default_factory=list)
     h_true: list[np.ndarray] = field(default_factory=list)
     h_ref: list[np.ndarray] = field(default_factory=list)
+    h_est: list[np.ndarray] = field(default_factory=list)
     magnet_m: list[np.ndarray] = field(default_factory=list)
     w: list[float] = field(default_factory=list)
     q_rad: list[np.ndarray] = field(default_factory=list)
@@ -39,6 +40,13 @@ def run_metrics(log: RunLog, wall_seconds: float) -> dict[str, float | list[floa
     err_mm = np.linalg.norm(a["p_true_m"] - a["p_ref_m"], axis=1) * 1e3
     herr = heading_errors_deg(a["h_true"], a["h_ref"])
     sim_s = float(a["t_s"][-1] - a["t_s"][0]) if len(a["t_s"]) > 1 else 0.0
+    extra = {}
+    if len(a["h_est"]):  # closed-loop heading: how well the filter knew the heading
+        est = heading_errors_deg(a["h_est"], a["h_true"])
+        extra = {
+            "heading_estimate_error_deg_mean": float(est.mean()),
+            "heading_estimate_error_deg_max": float(est.max()),
+        }
     return {
         "position_error_mm_mean": float(err_mm.mean()),
         "position_error_mm_std": float(err_mm.std()),
@@ -53,4 +61,5 @@ def run_metrics(log: RunLog, wall_seconds: float) -> dict[str, float | list[floa
         "sim_seconds": sim_s,
         "wall_seconds": wall_seconds,
         "realtime_factor": sim_s / wall_seconds if wall_seconds > 0 else math.inf,
+        **extra,
     }

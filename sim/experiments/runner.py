@@ -108,6 +108,8 @@ def run_maneuver(
         log.p_ref_m.append(ref.position_m)
         log.h_true.append(snap.capsule_heading)
         log.h_ref.append(ref.heading)
+        if settings.heading_sensing:
+            log.h_est.append(snap.capsule_heading_estimate)
         log.magnet_m.append(snap.magnet_position_m)
         log.w.append(snap.w)
         log.q_rad.append(snap.q_rad)

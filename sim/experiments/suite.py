@@ -75,7 +75,10 @@ def run_experiment(name: str, out: Path, settings: RunSettings) -> dict:
         wall_total += wall
         sim_total += per_run[var.label]["sim_seconds"]
     title = f"{name} ({settings.field_model.value} field, {settings.localization_hz:g} Hz, "
-    title += f"σ {settings.noise_std_m * 1e3:g} mm)"
+    title += f"σ {settings.noise_std_m * 1e3:g} mm"
+    if settings.heading_sensing:
+        title += f", closed-loop heading σ {math.degrees(settings.heading_noise_std_rad):g}°"
+    title += ")"
     plot_paths(logs, title, out / "paths.png")
     singular = name.startswith("singular")
     plot_timeseries(logs, title, out / "timeseries.png", joints=singular)
@@ -101,6 +104,10 @@ def run_experiment(name: str, out: Path, settings: RunSettings) -> dict:
             "heading_damping": settings.heading_damping
             if settings.heading_damping is not None
             else ControllerConfig().heading_damping,
+            "heading_sensing": settings.heading_sensing,
+            "heading_noise_deg": math.degrees(settings.heading_noise_std_rad)
+            if settings.heading_sensing
+            else None,
         },
     )
     if singular:

@@ -6,12 +6,63 @@ import math
 
 from sim.experiments.suite import PAPER
 
+#: Where ``all --heading-sensing`` writes the closed-loop runs, under the output folder.
+CLOSED_LOOP_DIR = "closed-loop"
+
 
 def _f(x: float, digits: int = 2) -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
-def summary_markdown(results: dict[str, dict], rcm: dict[float, dict], settings) -> str:
+def _wrist_deg_s(run: dict) -> float:
+    return math.degrees(max(run["joint_speed_rms_rad_s"][3:]))  # the busiest wrist joint
+
+
+def comparison_markdown(open_loop: dict[str, dict], closed: dict[str, dict], settings) -> list[str]:
+    """Open-loop (the paper) and closed-loop heading runs side by side, every run."""
+    lines = [
+        "",
+        "## Open loop vs closed-loop heading",
+        "",
+        f"Closed loop: the localizer also measures heading (σ "
+        f"{math.degrees(settings.heading_noise_std_rad):g}° per axis, same rate, latency and "
+        "dropouts as the position), the heading filter estimates it, and the step's heading rows "
+        "are driven by the PI law on the error between the target and the estimate. Same seed "
+        f"and position noise. Closed-loop metrics: `{CLOSED_LOOP_DIR}/<experiment>/metrics.json`.",
+        "",
+        "| experiment | run | mean [mm] open / closed | heading mean [°] open / closed | "
+        "heading max [°] open / closed | estimate error [°] | wrist RMS [°/s] open / closed | "
+        "heading given up open / closed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in open_loop.items():
+        c = closed.get(name)
+        if c is None:
+            continue
+        for label, r in m["runs"].items():
+            k = c["runs"].get(label)
+            if k is None:
+                continue
+            lines.append(
+                f"| {name} | {label} | {_f(r['position_error_mm_mean'])} / "
+                f"{_f(k['position_error_mm_mean'])} | {_f(r['heading_error_deg_mean'], 1)} / "
+                f"{_f(k['heading_error_deg_mean'], 1)} | {_f(r['heading_error_deg_max'], 1)} / "
+                f"{_f(k['heading_error_deg_max'], 1)} | "
+                f"{_f(k.get('heading_estimate_error_deg_mean'), 2)} | "
+                f"{_f(_wrist_deg_s(r), 1)} / {_f(_wrist_deg_s(k), 1)} | "
+                f"{_f(100 * r['heading_sacrificed_fraction'], 0)} % / "
+                f"{_f(100 * k['heading_sacrificed_fraction'], 0)} % |"
+            )
+    return lines
+
+
+def summary_markdown(
+    results: dict[str, dict],
+    rcm: dict[float, dict],
+    settings,
+    closed: dict[str, dict] | None = None,
+) -> str:
+    """The summary of ``all`` (open loop); ``closed``: the closed-loop results to compare."""
     lines = [
         "# Experiments: magcap beside the paper",
         "",
@@ -41,7 +92,7 @@ def summary_markdown(results: dict[str, dict], rcm: dict[float, dict], settings)
     for name, m in results.items():
         for label, r in m["runs"].items():
             j3 = math.degrees(r["joint_speed_max_rad_s"][3])
-            wrist = math.degrees(max(r["joint_speed_rms_rad_s"][3:]))  # the busiest wrist joint
+            wrist = _wrist_deg_s(r)
             lines.append(
                 f"| {name} | {label} | {_f(r['position_error_mm_mean'])} | "
                 f"{_f(r['position_error_mm_std'])} | {_f(r['position_error_mm_max'])} | "
@@ -72,4 +123,6 @@ def summary_markdown(results: dict[str, dict], rcm: dict[float, dict], settings)
             f" (q5 = {lev['singular_q5_deg_at_hover']:.1f}° at the hover, w = "
             f"{lev['singular_w_at_hover']:.1f})."
         )
+    if closed:
+        lines += comparison_markdown(results, closed, settings)
     return "\n".join(lines) + "\n"
