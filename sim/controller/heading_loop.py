@@ -15,10 +15,12 @@ aimed past the target by a correction that cancels it:
 
 and δh_d = the capped rotation from the modelled field heading to h_ref, as before, into the same
 constrained step (20)–(22) with the same bound r: force still comes first, and near a singularity
-heading is still given up exactly as in the paper. The integral does not grow while heading is
-being given up (conditional integration), nor does it see errors beyond ``e_max`` (a target that
-jumps is reached by the feed-forward, not by winding up). With e = 0 and ρ_I = 0 the law is the
-paper's.
+heading is still given up exactly as in the paper. Anti-windup (conditional integration): the
+integral grows only while the modelled field heading is within ``aim_tolerance_rad`` of the
+previous tick's h_ref (the arm has put the field where the loop asked, so what error remains is
+the mismatch the integral is for) and heading is not being given up; it never sees errors beyond
+``e_max`` (a target that jumps is reached by the feed-forward, not by winding up). With e = 0 and
+ρ_I = 0 the law is the paper's.
 
 Gains: the capsule's heading follows the field as a lightly damped oscillator (ω_n ≈ 25–40 rad/s
 at ‖p‖ = 0.2–0.25 m, damping ratio ≈ 0.05: a resonance peak of ≈ 10), so the loop gain at the
@@ -44,15 +46,18 @@ class HeadingLoopGains:
         ki_per_s: Integral gain [1/s].
         integral_limit_rad: Bound on the integral's rotation ‖ρ_I‖ [rad] (anti-windup).
         error_clip_rad: The integral sees the error clipped to this angle [rad].
+        aim_tolerance_rad: The integral grows only while the modelled field heading is this
+            close to the last field heading aimed at [rad].
     """
 
     kp: float = 0.0
     ki_per_s: float = 0.5
     integral_limit_rad: float = math.radians(20.0)
-    error_clip_rad: float = math.radians(1.0)
+    error_clip_rad: float = math.radians(4.0)
+    aim_tolerance_rad: float = math.radians(1.0)
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki_per_s", "integral_limit_rad", "error_clip_rad"):
+        for name in ("kp", "ki_per_s", "integral_limit_rad", "error_clip_rad", "aim_tolerance_rad"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise OutOfRangeError(name, value, "a non-negative finite number")
@@ -84,6 +89,7 @@ class HeadingLoop:
     def __init__(self, gains: HeadingLoopGains | None = None) -> None:
         self.gains = gains or HeadingLoopGains()
         self._integral = np.zeros(3)
+        self._aim: np.ndarray | None = None
 
     @property
     def integral_rad(self) -> np.ndarray:
@@ -93,11 +99,13 @@ class HeadingLoop:
     def reset(self) -> None:
         """Forget the integral (new session, after an e-stop)."""
         self._integral = np.zeros(3)
+        self._aim = None
 
     def reference(
         self,
         heading_estimate: np.ndarray,
         heading_target: np.ndarray,
+        heading_model: np.ndarray,
         period_s: float,
         integrate: bool,
     ) -> tuple[np.ndarray, float]:
@@ -106,13 +114,17 @@ class HeadingLoop:
         Args:
             heading_estimate: ĥ, unit 3-vector (world).
             heading_target: t, unit 3-vector (world).
+            heading_model: The field heading modelled at the current pose (eq. 7), unit.
             period_s: The control period T [s].
             integrate: Whether the integral may grow this tick (False while heading is given up).
         """
         g = self.gains
         e = rotation_vector(heading_estimate, heading_target)
         angle = math.sqrt(float(e @ e))
-        if integrate and g.ki_per_s > 0.0:
+        aimed = self._aim is None or float(heading_model @ self._aim) >= math.cos(
+            g.aim_tolerance_rad
+        )
+        if integrate and aimed and g.ki_per_s > 0.0:
             step = e if angle <= g.error_clip_rad else e * (g.error_clip_rad / angle)
             rho_i = self._integral + (g.ki_per_s * period_s) * step
             rho_i = rho_i - float(rho_i @ heading_target) * heading_target  # roll does nothing
@@ -121,4 +133,5 @@ class HeadingLoop:
                 rho_i *= g.integral_limit_rad / norm
             self._integral = rho_i
         rho = g.kp * e + self._integral
-        return rotate(heading_target, rho), angle
+        self._aim = rotate(heading_target, rho)
+        return self._aim, angle
