@@ -23,8 +23,15 @@ the mismatch the integral is for) and heading is not being given up; it never se
 ρ_I = 0 the law is the paper's.
 
 Gains: the capsule's heading follows the field as a lightly damped oscillator (ω_n ≈ 25–40 rad/s
-at ‖p‖ = 0.2–0.25 m, damping ratio ≈ 0.05: a resonance peak of ≈ 10), so the loop gain at the
-resonance, (k_P + k_I/ω_n) × 10, must stay well below one; the defaults keep it near 0.3.
+at ‖p‖ = 0.2–0.25 m, damping ratio ≈ 0.05: a resonance peak of ≈ 10), and the estimate contains
+that rocking, which localization noise keeps excited (the arm's force corrections jiggle the field
+by ≈ 1° a tick). A proportional term feeds the rocking straight back into the field and was
+measured to make it worse (k_P = 0.1: RCM and raster errors up by 0.5–2.5°), as was a derivative
+term on the estimated rate (at 25 Hz the arm acts too late on a 4–6 Hz rocking). The default is
+therefore k_P = 0 and a slow integral (k_I = 1/s, ≈ 1 s to learn a mismatch): the loop removes the
+slowly varying mismatch between the modelled and the true field direction and leaves the rocking
+alone. The measured effect is in the experiments' metrics (``python -m sim.experiments all
+--heading-sensing``).
 """
 
 from __future__ import annotations
@@ -51,7 +58,7 @@ class HeadingLoopGains:
     """
 
     kp: float = 0.0
-    ki_per_s: float = 0.5
+    ki_per_s: float = 1.0
     integral_limit_rad: float = math.radians(20.0)
     error_clip_rad: float = math.radians(4.0)
     aim_tolerance_rad: float = math.radians(1.0)

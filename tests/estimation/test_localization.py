@@ -7,8 +7,20 @@ import math
 import numpy as np
 import pytest
 
-from sim.errors import InvalidInputError, NonFiniteError, OutOfRangeError, ShapeError
-from sim.estimation.localization import PAPER_RATES_HZ, Measurement, PositionSensor, SensorConfig
+from sim.errors import (
+    InvalidInputError,
+    NonFiniteError,
+    NotUnitVectorError,
+    OutOfRangeError,
+    ShapeError,
+)
+from sim.estimation.localization import (
+    HEADING_NOISE_STD_RAD,
+    PAPER_RATES_HZ,
+    Measurement,
+    PositionSensor,
+    SensorConfig,
+)
 
 PLANT_DT_S = 1e-3
 
@@ -215,6 +227,9 @@ def test_reset_restarts_the_clock() -> None:
         ({"outages": [(1.0,)]}, ShapeError, "outages"),
         ({"outages": 5}, ShapeError, "outages"),
         ({"outages": [(0.0, math.nan)]}, NonFiniteError, "outages"),
+        ({"heading_noise_std_rad": -0.01}, OutOfRangeError, "heading_noise_std_rad"),
+        ({"heading_noise_std_rad": 1.0}, OutOfRangeError, "heading_noise_std_rad"),
+        ({"heading_sensing": "yes"}, OutOfRangeError, "heading_sensing"),
     ],
 )
 def test_bad_config_raises_typed_errors(kwargs, error, argument) -> None:
@@ -244,3 +259,62 @@ def test_bad_sample_inputs_raise_typed_errors() -> None:
         sensor.reconfigure({"rate_hz": 30})
     with pytest.raises(OutOfRangeError):
         PositionSensor({"rate_hz": 30})
+
+
+HEADING = np.array([0.6, 0.0, -0.8])
+
+
+def heading_stream(cfg: SensorConfig, seed: int, seconds: float) -> list[Measurement]:
+    sensor = PositionSensor(cfg, seed=seed)
+    out = []
+    for i in range(round(seconds / PLANT_DT_S)):
+        t = i * PLANT_DT_S
+        sensor.sample(t, [0.01, -0.02, -0.23], HEADING)
+        out.extend(sensor.deliver(t))
+    return out
+
+
+def test_heading_noise_is_sigma_per_tangent_axis_and_unbiased() -> None:
+    got = heading_stream(SensorConfig(heading_sensing=True), seed=9, seconds=100.0)
+    z = np.array([m.heading for m in got])
+    assert len(z) == 9000 and np.allclose(np.linalg.norm(z, axis=1), 1.0)
+    assert all(m.heading_noise_std_rad == HEADING_NOISE_STD_RAD for m in got)
+    # Tangent components in an orthonormal basis at the true heading (small angles).
+    e1 = np.array([0.0, 1.0, 0.0])
+    e2 = np.cross(HEADING, e1)
+    comps = np.stack([z @ e1, z @ e2], axis=1)
+    std = comps.std(axis=0, ddof=1)
+    assert np.all(np.abs(std / HEADING_NOISE_STD_RAD - 1.0) < 0.04), std
+    assert np.all(np.abs(comps.mean(axis=0)) < 4 * HEADING_NOISE_STD_RAD / math.sqrt(len(z)))
+    assert abs(np.corrcoef(comps.T)[0, 1]) < 0.04
+    angles = np.arccos(np.clip(z @ HEADING, -1.0, 1.0))
+    # The angle is Rayleigh distributed: mean σ √(π/2).
+    assert abs(angles.mean() / (HEADING_NOISE_STD_RAD * math.sqrt(math.pi / 2)) - 1.0) < 0.03
+
+
+def test_heading_sensing_leaves_the_position_stream_as_it_was() -> None:
+    cfg = SensorConfig(dropout_probability=0.2, latency_s=0.02)
+    off = heading_stream(cfg, seed=12, seconds=2.0)
+    on = heading_stream(SensorConfig(**{**_fields(cfg), "heading_sensing": True}), 12, 2.0)
+    assert len(off) == len(on) > 100
+    for a, b in zip(off, on, strict=True):
+        assert a.t_measured_s == b.t_measured_s and a.t_delivered_s == b.t_delivered_s
+        assert np.array_equal(a.position_m, b.position_m)
+        assert a.heading is None and b.heading is not None and not b.heading.flags.writeable
+
+
+def _fields(cfg: SensorConfig) -> dict:
+    return {name: getattr(cfg, name) for name in cfg.__slots__}
+
+
+def test_heading_travels_with_its_position_sample_and_zero_noise_is_exact() -> None:
+    sensor = PositionSensor(SensorConfig(heading_sensing=True, heading_noise_std_rad=0.0), seed=0)
+    m = sensor.sample(0.0, [0.0, 0.0, -0.2], HEADING)
+    assert np.array_equal(m.heading, HEADING) and m.heading_noise_std_rad == 0.0
+    # Without heading sensing the heading is not even read.
+    assert PositionSensor(SensorConfig(), seed=0).sample(0.0, [0, 0, 0], None).heading is None
+    with pytest.raises(NotUnitVectorError):
+        PositionSensor(SensorConfig(heading_sensing=True), seed=0).sample(0.0, [0, 0, 0], [1, 1, 0])
+    with pytest.raises(ShapeError) as info:  # heading sensing needs the true heading
+        PositionSensor(SensorConfig(heading_sensing=True), seed=0).sample(0.0, [0, 0, 0], None)
+    assert info.value.argument == "true_heading"
