@@ -51,6 +51,10 @@ def assert_limits_kept(states: list[proto.State]) -> None:
             assert np.all(speed <= arm.qd_max_rad_s * 1.01), (a, b, speed)
 
 
+def angle_deg(a, b) -> float:
+    return math.degrees(math.acos(min(1.0, max(-1.0, float(np.dot(a, b))))))
+
+
 def settle(c: Client, seconds: float = 2.0) -> proto.State:
     """Let the simulation run ``seconds`` of simulated time (free run: a fraction of that)."""
     return c.wait_sim_time(seconds)
@@ -209,6 +213,18 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     assert not negative.accepted and "heading_damping" in negative.reason
     assert op.cmd("config", field_model="dipole").accepted
     op.wait_state(lambda s: s.field_model == proto.FieldModelName.DIPOLE)
+    s = op.latest()
+    assert not s.localization.heading_sensing
+    assert s.localization.heading_noise_std_rad == pytest.approx(math.radians(1.0))
+    assert op.cmd("config", heading_sensing=True, heading_noise_std_rad=0.01).accepted
+    s = op.wait_state(lambda s: s.localization.heading_sensing)
+    assert s.localization.heading_noise_std_rad == 0.01
+    s = settle(op, 2.0)  # the filter converges on the measured heading
+    assert angle_deg(s.capsule_heading_estimate, s.capsule_heading) < 1.5
+    big = op.cmd("config", heading_noise_std_rad=1.0)
+    assert not big.accepted and big.code == C.OUT_OF_RANGE and "heading_noise_std_rad" in big.reason
+    assert op.cmd("config", heading_sensing=False).accepted
+    op.wait_state(lambda s: not s.localization.heading_sensing)
     bad = op.cmd("config", localization_hz=5000.0)
     assert not bad.accepted and bad.code == C.OUT_OF_RANGE and "rate_hz" in bad.reason
     unknown = op.cmd("config", gain=3.0)
@@ -240,3 +256,18 @@ def test_localization_loss_holds_the_arm_and_refuses_motion(tmp_path) -> None:
         # the recovery, later only when a loaded machine makes the 5× loop publish sparsely.
         assert 22.0 <= back.t < 24.0
         assert c.jog("position", (0.0, 0.0, 0.0)).accepted
+
+
+def test_heading_sensing_from_the_command_line(tmp_path) -> None:
+    """``--heading-sensing``: state says so and the estimate is the filter's, not eq. (7)."""
+    args = ("--free-run", "--heading-sensing", "--heading-noise-std-rad", "0.02")
+    with backend(tmp_path, *args) as proc, Client(proc.port, "watcher", token=False) as c:
+        s = c.wait_state(levitating, 30.0)
+        assert s.localization.heading_sensing and s.localization.heading_noise_std_rad == 0.02
+        s = settle(c, 3.0)
+        errors = [
+            angle_deg(x.capsule_heading_estimate, x.capsule_heading)
+            for _, x in list(c.states)[-200:]
+            if x.t >= s.t - 2.0
+        ]
+        assert errors and np.mean(errors) < 1.5
