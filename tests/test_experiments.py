@@ -54,3 +54,26 @@ def test_bad_arguments_are_refused_with_a_message(tmp_path: Path) -> None:
         capture_output=True, text=True,
     )  # fmt: skip
     assert run.returncode == 2 and "invalid choice" in run.stderr
+
+
+def test_closed_loop_heading_run_reports_its_estimate(tmp_path: Path) -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "sim.experiments", "heading", "--out", str(tmp_path),
+         "--field", "distorted", "--seed", "3", "--settle-s", "8", "--heading-sensing",
+         "--heading-noise-deg", "1"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["settings"]["heading_sensing"] is True
+    assert metrics["settings"]["heading_noise_deg"] == 1.0
+    # The filter's estimate against the true heading, beside the heading error to the target.
+    assert 0.0 < metrics["heading_estimate_error_deg_mean"] < 1.0
+    assert metrics["heading_estimate_error_deg_max"] >= metrics["heading_estimate_error_deg_mean"]
+    assert metrics["position_error_mm_mean"] < 3.0
+    bad = subprocess.run(
+        [sys.executable, "-m", "sim.experiments", "heading", "--out", str(tmp_path),
+         "--heading-sensing", "--heading-noise-deg", "45"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "--heading-noise-deg" in bad.stderr
