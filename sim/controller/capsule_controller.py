@@ -375,7 +375,6 @@ class CapsuleController:
             h_ref, heading_error = self._heading_loop.reference(
                 np.asarray(heading_estimate, dtype=float),
                 np.asarray(h_target, dtype=float),
-                h_model,
                 cfg.period_s,
                 integrate and not self._heading_given_up,
             )

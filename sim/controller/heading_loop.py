@@ -16,11 +16,9 @@ aimed past the target by a correction that cancels it:
 and δh_d = the capped rotation from the modelled field heading to h_ref, as before, into the same
 constrained step (20)–(22) with the same bound r: force still comes first, and near a singularity
 heading is still given up exactly as in the paper. Anti-windup (conditional integration): the
-integral grows only while the modelled field heading is within ``aim_tolerance_rad`` of the
-previous tick's h_ref (the arm has put the field where the loop asked, so what error remains is
-the mismatch the integral is for) and heading is not being given up; it never sees errors beyond
-``e_max`` (a target that jumps is reached by the feed-forward, not by winding up). With e = 0 and
-ρ_I = 0 the law is the paper's.
+integral does not grow while heading is being given up, and it never sees errors beyond ``e_max``
+(a target that jumps is reached by the feed-forward, not by winding up). With e = 0 and ρ_I = 0
+the law is the paper's.
 
 Gains: the capsule's heading follows the field as a lightly damped oscillator (ω_n ≈ 25–40 rad/s
 at ‖p‖ = 0.2–0.25 m, damping ratio ≈ 0.05: a resonance peak of ≈ 10), and the estimate contains
@@ -28,10 +26,12 @@ that rocking, which localization noise keeps excited (the arm's force correction
 by ≈ 1° a tick). A proportional term feeds the rocking straight back into the field and was
 measured to make it worse (k_P = 0.1: RCM and raster errors up by 0.5–2.5°), as was a derivative
 term on the estimated rate (at 25 Hz the arm acts too late on a 4–6 Hz rocking). The default is
-therefore k_P = 0 and a slow integral (k_I = 1/s, ≈ 1 s to learn a mismatch): the loop removes the
-slowly varying mismatch between the modelled and the true field direction and leaves the rocking
-alone. The measured effect is in the experiments' metrics (``python -m sim.experiments all
---heading-sensing``).
+therefore k_P = 0 and a slow integral (k_I = 1/s, the error clipped to 1°: it learns a mismatch at
+up to 1°/s): the loop removes the slowly varying mismatch between the modelled and the true field
+direction and leaves the rocking alone. (Also tried: a larger clip, 2–4°, learns faster but lets
+the rocking and the raster's corners wind the integral up; freezing the integral while the field
+lags its aim helped at 8 mm/s and hurt at 4 mm/s.) The measured effect is in the experiments'
+metrics (``python -m sim.experiments all --heading-sensing``).
 """
 
 from __future__ import annotations
@@ -53,18 +53,15 @@ class HeadingLoopGains:
         ki_per_s: Integral gain [1/s].
         integral_limit_rad: Bound on the integral's rotation ‖ρ_I‖ [rad] (anti-windup).
         error_clip_rad: The integral sees the error clipped to this angle [rad].
-        aim_tolerance_rad: The integral grows only while the modelled field heading is this
-            close to the last field heading aimed at [rad].
     """
 
     kp: float = 0.0
     ki_per_s: float = 1.0
     integral_limit_rad: float = math.radians(20.0)
-    error_clip_rad: float = math.radians(4.0)
-    aim_tolerance_rad: float = math.radians(1.0)
+    error_clip_rad: float = math.radians(1.0)
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki_per_s", "integral_limit_rad", "error_clip_rad", "aim_tolerance_rad"):
+        for name in ("kp", "ki_per_s", "integral_limit_rad", "error_clip_rad"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise OutOfRangeError(name, value, "a non-negative finite number")
@@ -96,7 +93,6 @@ class HeadingLoop:
     def __init__(self, gains: HeadingLoopGains | None = None) -> None:
         self.gains = gains or HeadingLoopGains()
         self._integral = np.zeros(3)
-        self._aim: np.ndarray | None = None
 
     @property
     def integral_rad(self) -> np.ndarray:
@@ -106,13 +102,11 @@ class HeadingLoop:
     def reset(self) -> None:
         """Forget the integral (new session, after an e-stop)."""
         self._integral = np.zeros(3)
-        self._aim = None
 
     def reference(
         self,
         heading_estimate: np.ndarray,
         heading_target: np.ndarray,
-        heading_model: np.ndarray,
         period_s: float,
         integrate: bool,
     ) -> tuple[np.ndarray, float]:
@@ -121,17 +115,13 @@ class HeadingLoop:
         Args:
             heading_estimate: ĥ, unit 3-vector (world).
             heading_target: t, unit 3-vector (world).
-            heading_model: The field heading modelled at the current pose (eq. 7), unit.
             period_s: The control period T [s].
             integrate: Whether the integral may grow this tick (False while heading is given up).
         """
         g = self.gains
         e = rotation_vector(heading_estimate, heading_target)
         angle = math.sqrt(float(e @ e))
-        aimed = self._aim is None or float(heading_model @ self._aim) >= math.cos(
-            g.aim_tolerance_rad
-        )
-        if integrate and aimed and g.ki_per_s > 0.0:
+        if integrate and g.ki_per_s > 0.0:
             step = e if angle <= g.error_clip_rad else e * (g.error_clip_rad / angle)
             rho_i = self._integral + (g.ki_per_s * period_s) * step
             rho_i = rho_i - float(rho_i @ heading_target) * heading_target  # roll does nothing
@@ -140,5 +130,4 @@ class HeadingLoop:
                 rho_i *= g.integral_limit_rad / norm
             self._integral = rho_i
         rho = g.kp * e + self._integral
-        self._aim = rotate(heading_target, rho)
-        return self._aim, angle
+        return rotate(heading_target, rho), angle

@@ -1,5 +1,5 @@
 """The closed-loop heading law: the paper's step when there is no error, an integral that learns a
-mismatch, does not wind up while the field lags its aim, and keeps off the capsule's roll."""
+mismatch, does not wind up while heading is given up, and keeps off the capsule's roll."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def tilted(angle_rad: float) -> np.ndarray:
 def test_without_error_the_reference_is_the_target() -> None:
     loop = HeadingLoop()
     for _ in range(100):
-        ref, err = loop.reference(DOWN, DOWN, DOWN, T, integrate=True)
+        ref, err = loop.reference(DOWN, DOWN, T, integrate=True)
         assert err == 0.0
         np.testing.assert_array_equal(ref, DOWN)
 
@@ -48,7 +48,7 @@ def test_integral_aims_the_field_past_the_target_until_the_error_is_gone() -> No
     errors = []
     for _ in range(25 * 10):
         capsule = rotate(field, np.array([0.0, math.radians(-3.0), 0.0]))  # the mismatch
-        field, err = loop.reference(capsule, target, field, T, integrate=True)
+        field, err = loop.reference(capsule, target, T, integrate=True)
         errors.append(math.degrees(err))
     assert errors[0] == pytest.approx(3.0, abs=1e-9)
     assert errors[-1] < 0.05
@@ -56,23 +56,19 @@ def test_integral_aims_the_field_past_the_target_until_the_error_is_gone() -> No
     assert np.mean(np.diff(errors) <= 1e-12) == 1.0  # no overshoot: it shrinks monotonically
 
 
-def test_integral_does_not_wind_up_when_told_or_while_the_field_lags_its_aim() -> None:
+def test_integral_does_not_wind_up_while_heading_is_given_up_and_is_bounded() -> None:
     loop = HeadingLoop(HeadingLoopGains(ki_per_s=1.0))
     off = tilted(math.radians(10.0))
     for _ in range(50):
-        loop.reference(off, DOWN, DOWN, T, integrate=False)  # heading given up
+        loop.reference(off, DOWN, T, integrate=False)  # heading given up
     assert np.linalg.norm(loop.integral_rad) == 0.0
-    aim, _ = loop.reference(off, DOWN, DOWN, T, integrate=True)  # first tick: grows
-    grown = loop.integral_rad
-    assert np.linalg.norm(grown) > 0.0
-    for _ in range(50):  # the field stays 10° from where it was aimed: frozen
-        loop.reference(off, DOWN, off, T, integrate=True)
-    np.testing.assert_array_equal(loop.integral_rad, grown)
+    loop.reference(off, DOWN, T, integrate=True)
     # The error it sees is clipped, and the integral is bounded.
     gains = loop.gains
-    assert np.linalg.norm(grown) == pytest.approx(gains.ki_per_s * T * gains.error_clip_rad)
+    grown = np.linalg.norm(loop.integral_rad)
+    assert grown == pytest.approx(gains.ki_per_s * T * gains.error_clip_rad)
     for _ in range(5000):
-        aim, _ = loop.reference(off, DOWN, aim, T, integrate=True)
+        loop.reference(off, DOWN, T, integrate=True)
     assert np.linalg.norm(loop.integral_rad) == pytest.approx(gains.integral_limit_rad)
     loop.reset()
     assert np.linalg.norm(loop.integral_rad) == 0.0
@@ -82,10 +78,9 @@ def test_integral_has_no_roll_component() -> None:
     loop = HeadingLoop(HeadingLoopGains(ki_per_s=5.0))
     rng = np.random.default_rng(1)
     target = random_unit(rng)
-    field = target
     for _ in range(100):
         est = rotate(target, rng.normal(0.0, 0.02, 3))
-        field, _ = loop.reference(est, target, field, T, integrate=True)
+        loop.reference(est, target, T, integrate=True)
         assert abs(float(loop.integral_rad @ target)) < 1e-12
 
 
