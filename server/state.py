@@ -75,6 +75,8 @@ def build_state(
             noise_std_m=float(cfg.sensor.noise_std_m),
             status=snap.localization,
             age_s=float(age),
+            heading_sensing=bool(cfg.sensor.heading_sensing),
+            heading_noise_std_rad=float(cfg.sensor.heading_noise_std_rad),
         ),
         field_model=cfg.field_model,
         scene=cfg.scene,
