@@ -20,7 +20,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from bench import anatomy, control, physics, server, ui
+from bench import anatomy, camera, control, physics, server, ui
 
 GROUPS: dict[str, ModuleType] = {
     "physics": physics,
@@ -28,6 +28,7 @@ GROUPS: dict[str, ModuleType] = {
     "anatomy": anatomy,
     "server": server,
     "ui": ui,
+    "camera": camera,
 }
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"
@@ -84,7 +85,7 @@ def markdown(figures: dict[str, Any]) -> str:
         f"Measured {figures['date']} on {figures['cpu']} ({figures['cores']} cores, "
         f"Python {figures['python']}); 1-minute load average {figures['load_before']} before, "
         f"{figures['load_after']} after (above the core count, other processes competed for the "
-        "machine). `python -m bench --markdown` regenerates this table."
+        "machine). `python -m bench --readme README.md` regenerates this table."
     )
     return "\n".join(lines)
 

@@ -6,8 +6,13 @@ Examples::
     python -m server --port 7500 --speed 2 # twice real time on another loopback port
     python -m server --free-run            # as fast as possible (tests)
     python -m server --record session.jsonl
+    python -m server --heading-sensing     # 5-DOF localizer: closed-loop heading
     python -m server --replay session.jsonl
     python -m server --zenoh-config deploy.json5   # TLS, user/password, access control...
+    python -m server --no-camera           # without the capsule camera's process
+
+The capsule camera (``server/camera_node.py``) runs as a child process, connected to this
+backend like a console; it stops with the backend.
 
 Exit status: 0 after SIGINT/SIGTERM, 2 for bad arguments or files, 1 when Zenoh cannot start.
 """
@@ -16,7 +21,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
+import subprocess
 import sys
 import threading
 from dataclasses import replace
@@ -70,6 +77,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     sim.add_argument("--localization-hz", type=float, help="localization rate [Hz] (90)")
     sim.add_argument("--noise-std-m", type=float, help="localization noise per axis [m] (0.0005)")
     sim.add_argument(
+        "--heading-sensing",
+        action="store_true",
+        help="5-DOF localizer: measure heading too and close the heading loop on it",
+    )
+    sim.add_argument(
+        "--heading-noise-std-rad",
+        type=float,
+        help="heading measurement noise per axis [rad] (0.01745 = 1°; 0 to 0.5236)",
+    )
+    sim.add_argument(
         "--outage",
         action="append",
         type=_window,
@@ -89,6 +106,20 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--replay-now",
         action="store_true",
         help="start the replay at once (default: when a state subscriber is connected)",
+    )
+    cam = parser.add_argument_group("camera")
+    cam.add_argument("--no-camera", action="store_true", help="do not start the camera process")
+    cam.add_argument("--camera-hz", type=float, default=12.0, help="camera frames per second (12)")
+    cam.add_argument(
+        "--camera-scene",
+        choices=[s.value for s in Scene],
+        help="what the camera sees (default: the simulation's scene)",
+    )
+    cam.add_argument(
+        "--camera-zenoh-config",
+        metavar="FILE",
+        help="the camera process's own client config (like a console's); required with "
+        "--zenoh-config, whose file is the backend's (its listen endpoints, its credentials)",
     )
     parser.add_argument("--log-level", default="INFO", help="logging level (INFO)")
     args = parser.parse_args(argv)
@@ -128,12 +159,50 @@ def _simulation(args: argparse.Namespace):
         sensor["noise_std_m"] = args.noise_std_m
     if args.outage:
         sensor["outages"] = tuple(args.outage)
+    if args.heading_sensing:
+        sensor["heading_sensing"] = True
+    if args.heading_noise_std_rad is not None:
+        sensor["heading_noise_std_rad"] = args.heading_noise_std_rad
     if sensor:
         config = replace(config, sensor=replace(config.sensor, **sensor))
     sim = Simulation(config=config)
     # Compile or load the numba kernels now, not in the first ticks of the real-time loop.
     log.info("compiled kernels ready in %.1f s", warm_up(sim.params, sim.arm))
     return sim
+
+
+def start_camera(args: argparse.Namespace) -> subprocess.Popen | None:
+    """The camera node as a child process connected to this backend (None with --no-camera)."""
+    if args.no_camera or args.replay:
+        return None
+    if args.zenoh_config and not args.camera_zenoh_config:
+        log.warning(
+            "camera not started: with --zenoh-config, give the camera its own client config "
+            "(--camera-zenoh-config FILE, like a console's; its account needs magcap/node/*)"
+        )
+        return None
+    cmd = [sys.executable, "-m", "server.camera_node", "--parent-pid", str(os.getpid())]
+    cmd += ["--rate-hz", str(args.camera_hz), "--log-level", args.log_level]
+    scene = args.camera_scene or str(getattr(args, "scene", None) or "tank")
+    cmd += ["--scene", scene]
+    if args.camera_zenoh_config:
+        cmd += ["--zenoh-config", args.camera_zenoh_config]
+    else:
+        cmd += ["--port", str(args.port)]
+    log.info("starting the camera process")
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+
+
+def stop_camera(proc: subprocess.Popen | None) -> None:
+    """Terminate the camera process and wait for it."""
+    if proc is None or proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(5.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -174,6 +243,18 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # zenoh.ZError: the port is taken, a TLS file is missing...
         log.error("cannot start Zenoh: %s", error)
         return 1
+    camera: list[subprocess.Popen | None] = [None]
+
+    def camera_when_running() -> None:
+        # After the loop's first sample: the child's start-up (imports, the mesh, Embree) then
+        # does not compete with the backend's own.
+        while not stop.is_set() and backend.loop.stats.published == 0:
+            stop.wait(0.05)
+        if not stop.is_set():
+            camera[0] = start_camera(args)
+
+    starter = threading.Thread(target=camera_when_running, name="camera-start", daemon=True)
+    starter.start()
     try:
         sim = _simulation(args)
         backend = Backend(
@@ -190,6 +271,9 @@ def main(argv: list[str] | None = None) -> int:
         if not stop.is_set():
             backend.run()
     finally:
+        stop.set()
+        starter.join(timeout=2.0)
+        stop_camera(camera[0])
         backend.close()
     return 0
 

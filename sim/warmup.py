@@ -2,13 +2,13 @@
 
 The kernels (:mod:`sim.plant.capsule_kernel`, :mod:`sim.anatomy.sdf`,
 :mod:`sim.controller.lsq_kernel`, :mod:`sim.magnetics.dipole_kernel`,
-:mod:`sim.estimation.ekf_kernel`, :mod:`sim.estimation.estimator_model`) compile on first call,
-tens of seconds in all, then load from ``__pycache__`` much faster. A process that must answer in
-real time (the backend) calls :func:`warm_up` before it declares itself ready; ``make test`` and
-``make run`` call ``python -m sim.warmup`` first so that the processes they start all find a
-filled cache. Running the code paths, rather than listing signatures, compiles exactly the
-argument types (read-only arrays included) the simulation uses. The stomach's distance grid is
-built (and cached next to its mesh) here too.
+:mod:`sim.estimation.ekf_kernel`, :mod:`sim.estimation.estimator_model`) compile on first
+call (tens of seconds in all), then load from ``__pycache__`` much faster. A process that
+must answer in real time (the backend) calls :func:`warm_up` before it declares itself ready;
+``make test`` and ``make run`` call ``python -m sim.warmup`` first so that the processes they
+start all find a filled cache. Running the code paths, rather than listing signatures, compiles
+exactly the argument types (read-only arrays included) the simulation uses. The stomach's
+distance grid is built (and cached next to its mesh) here too.
 """
 
 from __future__ import annotations

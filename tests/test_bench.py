@@ -52,3 +52,12 @@ def test_a_failing_group_reports_null_with_its_reason_and_the_next_still_runs(
     text = readme.read_text()
     assert "old table" not in text and table in text
     assert text.startswith("intro\n") and text.endswith(f"{bench_main.END}\noutro\n")
+
+
+def test_bench_camera_render_figures() -> None:
+    from bench.camera import render_figures
+
+    figures = render_figures()
+    for key in ("camera_render_ms_p50", "camera_frame_ms_p50", "camera_visible_ms_p50"):
+        assert math.isfinite(figures[key]) and figures[key] > 0
+    assert figures["camera_render_ms_p50"] >= figures["camera_frame_ms_p50"]

@@ -5,6 +5,14 @@ singular-transition, singular-ushape) or ``all``. Each writes ``metrics.json`` a
 (paths in the x–z and y–z planes, errors, w, and joint speeds for the singular cases); ``all``
 writes one folder per experiment, RCM at 30/60/90 Hz, and ``summary.md``.
 
+``python -m sim.experiments visualization --out DIR`` measures the coverage lost when heading is
+given up, inside the stomach (:mod:`sim.experiments.visualization`).
+
+``--heading-sensing`` gives the localizer a heading channel (σ ``--heading-noise-deg`` per axis)
+and closes the heading loop on the filtered estimate. A single experiment then runs closed loop;
+``all`` runs both, the paper's open loop in DIR/NAME and the closed loop in DIR/closed-loop/NAME,
+and ``summary.md`` puts them side by side.
+
 ``python -m sim.experiments sweep --out DIR ...`` runs the robustness study over a grid of
 settings (see :mod:`sim.experiments.sweep`, ``sweep --help``).
 """
@@ -13,14 +21,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 from sim.experiments.runner import RunSettings
 from sim.experiments.suite import EXPERIMENTS, rcm_rates, run_experiment
-from sim.experiments.summary import summary_markdown
+from sim.experiments.summary import CLOSED_LOOP_DIR, summary_markdown
 from sim.plant.fields import FieldModel
 
 
@@ -42,6 +52,12 @@ def main(argv: list[str] | None = None) -> int:
         from sim.experiments.sweep import main as sweep_main
 
         return sweep_main(argv[1:])
+    if (
+        argv and argv[0] == "visualization"
+    ):  # the camera's experiment: sim/experiments/visualization.py
+        from sim.experiments.visualization import main as visualization_main
+
+        return visualization_main(argv[1:])
     parser = argparse.ArgumentParser(prog="python -m sim.experiments", description=__doc__)
     parser.add_argument("name", choices=[*EXPERIMENTS, "all", "sweep"])
     parser.add_argument("--out", required=True, type=Path)
@@ -52,6 +68,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--control-hz", type=float, default=25.0)
     parser.add_argument("--settle-s", type=float, default=20.0, help="lift-off and settling time")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes for 'all'")
+    parser.add_argument(
+        "--heading-sensing",
+        action="store_true",
+        help="5-DOF localizer: closed-loop heading ('all' runs open and closed loop side by side)",
+    )
+    parser.add_argument(
+        "--heading-noise-deg", type=float, default=1.0, help="heading σ per axis [°] (1)"
+    )
     args = parser.parse_args(argv)
     if not 1.0 <= args.localization_hz <= 1000.0:
         parser.error(f"--localization-hz must be in [1, 1000], got {args.localization_hz}")
@@ -61,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--control-hz must be in [1, 200], got {args.control_hz}")
     if args.settle_s < 0:
         parser.error(f"--settle-s must be ≥ 0, got {args.settle_s}")
+    if not 0.0 <= args.heading_noise_deg <= 30.0:
+        parser.error(f"--heading-noise-deg must be in [0, 30], got {args.heading_noise_deg}")
     settings = RunSettings(
         localization_hz=args.localization_hz,
         noise_std_m=args.noise_mm / 1e3,
@@ -68,21 +94,37 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         control_rate_hz=args.control_hz,
         settle_s=args.settle_s,
+        heading_sensing=args.heading_sensing,
+        heading_noise_std_rad=math.radians(args.heading_noise_deg),
     )
     start = time.perf_counter()
     if args.name != "all":
         _, metrics = _one((args.name, args.out, settings))
         print(json.dumps({k: v for k, v in metrics.items() if k != "runs"}, indent=2))
         return 0
-    jobs = [(name, args.out / name, settings) for name in EXPERIMENTS if name != "rcm"]
+    # Open loop (the paper) always, in DIR/NAME; with --heading-sensing also the closed loop, in
+    # DIR/closed-loop/NAME, with the same seed (the position noise streams are the same).
+    modes = {"open": (args.out, replace(settings, heading_sensing=False))}
+    if settings.heading_sensing:
+        modes["closed"] = (args.out / CLOSED_LOOP_DIR, settings)
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        rcm_future = pool.submit(rcm_rates, args.out, settings)
-        others = dict(pool.map(_one, jobs))
-        rcm = rcm_future.result()
-    for hz, m in rcm.items():
-        _write(args.out / f"rcm-{hz:g}hz", m)
-    results = {"rcm": rcm[90.0], **others}
-    (args.out / "summary.md").write_text(summary_markdown(results, rcm, settings))
+        rcm_futures = {mode: pool.submit(rcm_rates, out, st) for mode, (out, st) in modes.items()}
+        jobs = {
+            mode: [(name, out / name, st) for name in EXPERIMENTS if name != "rcm"]
+            for mode, (out, st) in modes.items()
+        }
+        # Executor.map submits every job at once: both modes share the pool's workers.
+        pending = {mode: pool.map(_one, runs) for mode, runs in jobs.items()}
+        others = {mode: dict(done) for mode, done in pending.items()}
+        rcm = {mode: future.result() for mode, future in rcm_futures.items()}
+    results = {}
+    for mode, (out, _) in modes.items():
+        for hz, m in rcm[mode].items():
+            _write(out / f"rcm-{hz:g}hz", m)
+        results[mode] = {"rcm": rcm[mode][90.0], **others[mode]}
+    (args.out / "summary.md").write_text(
+        summary_markdown(results["open"], rcm["open"], settings, closed=results.get("closed"))
+    )
     print((args.out / "summary.md").read_text())
     print(f"wall {time.perf_counter() - start:.1f} s")
     return 0
