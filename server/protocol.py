@@ -5,7 +5,7 @@ nothing else to talk to each other; outside programs may rely on the names and m
 DESIGN.md ("Messages that outside programs rely on"). Payloads are JSON objects, SI units
 (m, s, rad, N); vectors are JSON arrays; enums travel as their string values.
 
-- ``magcap/state`` (published at >= 50 Hz): :class:`State`.
+- ``magcap/state`` (published, several samples per control period): :class:`State`.
 - ``magcap/events`` (published): one :class:`Event` per command decision.
 - ``magcap/camera`` (published by the camera node, ``server/camera_node.py``): the payload is one
   JPEG frame, the attachment a :class:`CameraFrame` (JSON).
@@ -14,8 +14,9 @@ DESIGN.md ("Messages that outside programs rely on"). Payloads are JSON objects,
 - ``magcap/cmd/<name>`` (queryables; a command is a ``get`` whose reply is its acknowledgement),
   ``name`` one of :class:`CommandName`; the query payload is the command, the reply a
   :class:`Reply`.
-- ``magcap/alive/sim`` (the backend's liveliness token) and ``magcap/alive/client/<client_id>``
-  (one per console).
+- ``magcap/alive/sim`` (the backend's liveliness token), ``magcap/alive/starting`` (declared
+  while the backend starts: compiling its kernels, long on the first run only) and
+  ``magcap/alive/client/<client_id>`` (one per console).
 
 Decoding is strict for commands: :func:`decode_command` returns a valid command or raises
 :class:`ProtocolError` (and nothing else), whose ``code`` and ``reason`` go straight into the
@@ -38,13 +39,7 @@ from typing import Annotated, Any
 import msgspec
 import numpy as np
 
-from sim.errors import (
-    MAX_REASON_CHARS,
-    InvalidInputError,
-    NonFiniteError,
-    ProtocolError,
-    ShapeError,
-)
+from sim.errors import InvalidInputError, MagcapError, NonFiniteError, ShapeError
 
 # sim's own enums, carried on the wire as they are: one definition for both layers
 from sim.estimation.localization import LocalizationStatus
@@ -87,7 +82,12 @@ KEY_CMD_ALL = "magcap/cmd/**"
 KEY_ALIVE_ALL = "magcap/alive/**"
 """Matches every liveliness token (backend and consoles)."""
 KEY_ALIVE_SIM = "magcap/alive/sim"
-"""The backend's liveliness token."""
+"""The backend's liveliness token (declared once it serves commands and publishes state)."""
+KEY_ALIVE_STARTING = "magcap/alive/starting"
+"""Declared by a backend while it starts, before :data:`KEY_ALIVE_SIM`: it is building the
+simulation and compiling its numba kernels, which takes tens of seconds on the first run on a
+machine (later runs load them from numba's cache in about a second). Undeclared once the
+backend serves."""
 KEY_ALIVE_CLIENT_PREFIX = "magcap/alive/client"
 """Console liveliness tokens are ``magcap/alive/client/<client_id>``."""
 KEY_ALIVE_CLIENTS = "magcap/alive/client/*"
@@ -292,6 +292,41 @@ class RejectCode(StrEnum):
 # --------------------------------------------------------------------------------------------
 # Errors
 # --------------------------------------------------------------------------------------------
+
+MAX_REASON_CHARS = 300
+"""Longest human-readable reason carried by a :class:`ProtocolError` [characters]."""
+
+
+class ProtocolError(MagcapError, ValueError):
+    """A payload or key is not a valid message: the only error the wire decoders raise.
+
+    Attributes:
+        code: The rejection code to reply with.
+        reason: Human-readable explanation naming the bad field (also ``str(error)``).
+        field: Path of the offending field (``"delta[2]"``), or None when not one field.
+        seq: The command's ``seq`` when it could still be read from the payload, else None.
+        client: The command's ``client`` when it could still be read, else None.
+    """
+
+    def __init__(
+        self,
+        code: RejectCode,
+        reason: str,
+        *,
+        field: str | None = None,
+        seq: int | None = None,
+        client: str | None = None,
+    ) -> None:
+        self.code = code
+        self.reason = _clip(reason, MAX_REASON_CHARS)
+        self.field = None if field is None else _clip(field, 100)
+        self.seq = seq
+        self.client = client
+        super().__init__(self.reason)
+
+
+def _clip(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # --------------------------------------------------------------------------------------------
@@ -538,12 +573,18 @@ class Localization(msgspec.Struct, frozen=True, kw_only=True):
 
 
 class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
-    """One snapshot of the simulation, published on ``magcap/state``. World frame, SI units."""
+    """One sample of the simulation, published on ``magcap/state``. World frame, SI units.
+
+    Every message is a new sample: the true capsule pose, joints, magnet pose and forces are
+    those at ``t``, taken several times per control period (see ``server.loop``); the estimate
+    is the filter's latest (as of ``estimate_t``), ``w`` and ``heading_sacrificed`` the latest
+    control step's. No sample is published twice.
+    """
 
     seq: int
     """Sample number, increasing by one per published sample."""
     t: float
-    """Simulation time [s]."""
+    """Simulation time of the sample [s]."""
     sim_speed: float
     """Simulated seconds per wall-clock second (1 = real time, 0 = paused)."""
     q: Vec6
@@ -611,6 +652,19 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Current bound r of eq. (22) as a rate [rad/s], null when not sent."""
     heading_damping: float | None = None
     """Current λ of the damped heading cost, null when not sent."""
+    estimate_t: float | None = None
+    """Simulation time [s] of the estimate's latest update (≤ ``t``), null when not sent."""
+
+
+def is_new_content(previous: State | None, state: State) -> bool:
+    """Whether ``state`` carries new content: its capsule position or joints differ from
+    ``previous``'s (always, for the first). The one definition of a state rate: the bench,
+    the tests and the console count samples for which this holds, not messages."""
+    return (
+        previous is None
+        or state.capsule_position != previous.capsule_position
+        or state.q != previous.q
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -909,6 +963,7 @@ __all__ = [
     "KEY_CAMERA_NODE_ALL",
     "KEY_CAMERA_NODE_CAMERA",
     "KEY_CAMERA_NODE_COVERAGE",
+    "KEY_ALIVE_STARTING",
     "KEY_CMD_ALL",
     "KEY_CMD_PREFIX",
     "KEY_COVERAGE",
@@ -961,6 +1016,7 @@ __all__ = [
     "pack_face_mask",
     "quat",
     "unpack_face_mask",
+    "is_new_content",
     "vec3",
     "vec6",
 ]

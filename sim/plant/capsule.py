@@ -36,9 +36,9 @@ split into substeps so that ω_n·dt_sub ≤ 0.3, ω_n² estimated from the last
 (μ0 ‖m_c‖ ‖H‖ / J for the alignment, 4 ‖f_m‖ / (‖p‖ M) for the translation).
 
 The step itself is compiled (:mod:`sim.plant.capsule_kernel`): with the DIPOLE and DISTORTED fields
-(sums of point dipoles) a call of :meth:`CapsulePlant.step` runs all its steps in the kernel,
-≈ 0.3 µs a step plus ≈ 3 µs a call; with CYLINDER (magpylib) each substep goes back to Python
-for the field, ≈ 140 µs a step (``tests/plant/test_capsule.py::test_step_speed``, this machine).
+(sums of point dipoles) a call of :meth:`CapsulePlant.step` runs all its steps in the kernel;
+with CYLINDER (magpylib) each substep goes back to Python for the field, far slower (the bench's
+``sim_realtime_factor`` and ``sim_realtime_factor_cylinder`` compare the two).
 """
 
 from __future__ import annotations
@@ -53,12 +53,11 @@ from sim.magnetics.dipole import MU0
 from sim.params import Params
 from sim.plant.body_model import CapsuleBody, capsule_body
 from sim.plant.capsule_kernel import (
-    MAX_OMEGA_DT,
-    MAX_SUBSTEPS,
     SEGMENT_SAMPLES,
     advance,
     body_vector,
     substep,
+    substep_count,
 )
 from sim.plant.fields import DipoleField, MagnetState, TruthField
 from sim.plant.walls import Walls, tank_walls
@@ -343,13 +342,18 @@ class CapsulePlant:
         self._steps += n
 
     def _step_python_field(self, magnet_state: MagnetState, n_steps: int, ext: np.ndarray) -> None:
-        """:meth:`step` for a field evaluated in Python (its ``force_torque_fast``)."""
+        """:meth:`step` for a field evaluated in Python (its ``force_torque_fast``).
+
+        Why a second loop beside the kernel's :func:`~sim.plant.capsule_kernel.advance`: a
+        compiled loop cannot call a Python field (magpylib's cylinder) at each substep, so
+        here the loop runs in Python around the same compiled substep (and substep count).
+        ``tests/plant/test_capsule.py`` binds the two: a point-dipole field taken through this
+        path follows the kernel's trajectory.
+        """
         dt, s, mc = self.dt_s, self._s, self.body.moment_a_m2
         pa = np.asarray(magnet_state.position_m, dtype=float)
         for _ in range(n_steps):
-            n_sub = 1
-            if self._omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
-                n_sub = min(MAX_SUBSTEPS, math.ceil(math.sqrt(self._omega2) * dt / MAX_OMEGA_DT))
+            n_sub = substep_count(self._omega2, dt)
             h = dt / n_sub
             for _ in range(n_sub):
                 px, py, pz, _, _, _, qw, qx, qy, qz = s[:10].tolist()
