@@ -228,18 +228,6 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # zenoh.ZError: the port is taken, a TLS file is missing...
         log.error("cannot start Zenoh: %s", error)
         return 1
-    camera: list[subprocess.Popen | None] = [None]
-
-    def camera_when_running() -> None:
-        # After the loop's first sample: the child's start-up (imports, the mesh, Embree) then
-        # does not compete with the backend's own.
-        while not stop.is_set() and backend.loop.stats.published == 0:
-            stop.wait(0.05)
-        if not stop.is_set():
-            camera[0] = start_camera(args)
-
-    starter = threading.Thread(target=camera_when_running, name="camera-start", daemon=True)
-    starter.start()
     try:
         sim = _simulation(args)
         backend = Backend(
@@ -252,6 +240,18 @@ def main(argv: list[str] | None = None) -> int:
     except BaseException:
         session.close()
         raise
+    camera: list[subprocess.Popen | None] = [None]
+
+    def camera_when_running() -> None:
+        # After the loop's first sample: the child's start-up (imports, the mesh, Embree) then
+        # does not compete with the backend's own.
+        while not stop.is_set() and backend.loop.stats.published == 0:
+            stop.wait(0.05)
+        if not stop.is_set():
+            camera[0] = start_camera(args)
+
+    starter = threading.Thread(target=camera_when_running, name="camera-start", daemon=True)
+    starter.start()
     try:
         if not stop.is_set():
             backend.run()
