@@ -1,11 +1,11 @@
 """``python -m bench [--json] [--markdown] [--readme FILE] [--only GROUP ...]``: the project's
 figures, measured here and now.
 
-Each group (physics, control, server, ui) reports its keys (``KEYS`` of its module, with what
-each measures), or null with the reason in ``<group>_error`` when it failed: one group never
-takes the others down. ``--markdown`` prints the performance table (the figures with the
-machine, its load and the date); ``--readme FILE`` writes that table into FILE between the
-markers :data:`BEGIN` and :data:`END` (the README's one table of figures).
+Each group (physics, control, anatomy, server, ui, camera) reports its keys (``KEYS`` of its
+module, with what each measures), or null with the reason in ``<group>_error`` when it failed:
+one group never takes the others down. ``--markdown`` prints the performance table (the figures
+with the machine, its load and the date); ``--readme FILE`` writes that table into FILE between
+the markers :data:`BEGIN` and :data:`END` (the README's one table of figures).
 """
 
 from __future__ import annotations

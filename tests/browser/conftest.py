@@ -39,7 +39,7 @@ def start_stack(
     log_dir: Path, client_id: str = "console-test", backend_args: tuple[str, ...] = ()
 ) -> Stack:
     zenoh_port, http_port = h.free_port(), h.free_port()
-    backend = h.backend_proc(zenoh_port, log_dir, backend_args).start()
+    backend = h.backend_proc(zenoh_port, log_dir, extra=backend_args).start()
     console = h.console_proc(http_port, zenoh_port, log_dir, client_id).start()
     probe = h.StateProbe(zenoh_port)
     stack = Stack(backend, console, zenoh_port, http_port, probe)

@@ -109,10 +109,10 @@ class Proc:
 
 
 def backend_proc(
-    port: int, log_dir: Path, extra: tuple[str, ...] = (), env: dict[str, str] | None = None
+    port: int, log_dir: Path, env: dict[str, str] | None = None, extra: tuple[str, ...] = ()
 ) -> Proc:
-    """``python -m server`` in real time on ``port`` (with ``extra`` arguments; ``env``: extra
-    environment variables)."""
+    """``python -m server`` in real time on ``port`` (``env``: extra environment variables,
+    ``extra``: extra arguments)."""
     args = ["-m", "server", "--port", str(port), "--speed", "1", *extra]
     return Proc(f"server-{port}", args, log_dir, env)
 
