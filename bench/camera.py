@@ -46,17 +46,17 @@ KEYS = {
     "camera_visible_ms_p50": "its coverage update: visible faces and Coverage.add [ms]",
     "camera_jpeg_ms_p50": "the JPEG the camera node adds [ms]",
     "state_hz_camera_off": "state samples per second at a subscriber, camera off",
-    "tick_ms_p50_camera_off": "the loop's control tick, median, camera off [ms]",
+    "tick_ms_p50_camera_off": "the loop's step (its closing log line), median, camera off [ms]",
     "tick_ms_p99_camera_off": "the same, 99th percentile [ms]",
     "max_drift_ms_camera_off": "largest |published t − paced clock|, camera off [ms]",
     "state_hz_camera_on": "state samples per second, camera on (same run)",
-    "tick_ms_p50_camera_on": "the control tick, median, camera on [ms]",
+    "tick_ms_p50_camera_on": "the loop's step, median, camera on [ms]",
     "tick_ms_p99_camera_on": "the same, 99th percentile [ms]",
     "max_drift_ms_camera_on": "largest drift, camera on [ms]",
     "camera_hz": "distinct camera frames per second at a subscriber (target ≥ 10)",
 }
 _LOOP_LINE = re.compile(
-    r"loop stopped: .*?tick (?P<p50>[\d.]+) ms p50 / (?P<p99>[\d.]+) ms p99, "
+    r"loop stopped: .*?(?:tick|step) (?P<p50>[\d.]+) ms p50 / (?P<p99>[\d.]+) ms p99, "
     r"max drift (?P<drift>[\d.]+) ms"
 )
 
