@@ -10,10 +10,10 @@ from sim.controller.capsule_controller import ControllerConfig
 from sim.experiments.log import RunLog, run_metrics
 from sim.experiments.plots import plot_paths, plot_timeseries
 from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
-from sim.scenario.maneuvers import ManeuverName
+from sim.scenario.maneuvers import PAPER_MANEUVERS, ManeuverName
 from sim.scenario.presets import SINGULAR_W3, find_singular_heading, make_maneuver
 
-EXPERIMENTS = [m.value for m in ManeuverName]
+EXPERIMENTS = [m.value for m in PAPER_MANEUVERS]
 RASTER_SPEEDS_MM_S = (2.0, 4.0, 8.0, 16.0)
 SINGULAR_WEIGHTS = (1.0, 10.0, 20.0)
 

@@ -26,6 +26,13 @@ class ManeuverName(StrEnum):
     SINGULAR_LEVITATE = "singular-levitate"
     SINGULAR_TRANSITION = "singular-transition"
     SINGULAR_USHAPE = "singular-ushape"
+    AUTO_EXAM = "auto-exam"
+    """The coverage exam of the stomach: a tour planned by :mod:`sim.scenario.exam`, not a
+    fixed path (it is built from the scene and what has been seen)."""
+
+
+#: The paper's maneuvers (sec. 3): every preset but the planned exam.
+PAPER_MANEUVERS = tuple(m for m in ManeuverName if m is not ManeuverName.AUTO_EXAM)
 
 
 @dataclass(frozen=True)

@@ -130,6 +130,10 @@ def make_maneuver(name: ManeuverName | str, arm: ArmMagnet, params: Params, **kw
         kind = ManeuverName(name)
     except ValueError as exc:
         raise InvalidInputError("name", name, f"one of {[m.value for m in ManeuverName]}") from exc
+    if kind is ManeuverName.AUTO_EXAM:
+        raise InvalidInputError(
+            "name", name, "a fixed maneuver (the exam's tour is planned: sim.scenario.exam)"
+        )
     centre = np.asarray(params.scene.tank_center_m)
     if kind is ManeuverName.RASTER:
         return mv.raster(centre, **kw)

@@ -1,0 +1,112 @@
+"""The planner's use of the gate: every pose and every sample of every segment is judged by
+:func:`sim.gate.gate_target` (the gate the operator's commands go through), with a stricter w.
+
+:class:`PoseGate` asks the gate about one (position, heading) from a start configuration (the
+configuration predicted for the previous pose or sample, so that the predictions follow the
+branch the controller follows along the tour) and accepts only when the gate accepts *and* the
+predicted w is at least ``w_threshold · (1 + w_margin)``: the plan keeps a margin above the line
+the gate draws for the operator, so noise and the truth field's mismatch stay on the safe side.
+Where the gate's prediction gives up heading (near a wrist singularity the force rows leave no
+room for it), the heading reached is reported: the planner then scores the pose the arm will
+actually take, not the one it wished for.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sim.arm.model import ArmMagnet
+from sim.errors import OutOfRangeError
+from sim.gate import GateCode, GateLimits, gate_target
+from sim.magnetics.dipole import aligned_heading
+from sim.params import Params
+
+#: Code of a pose the gate accepted but whose w is within the planner's margin.
+MARGIN = "w_margin"
+#: Code of a magnet pose inside the body envelope.
+ENVELOPE = "body_envelope"
+
+
+@dataclass(frozen=True)
+class PoseVerdict:
+    """What the gate says about one capsule pose.
+
+    Attributes:
+        ok: Accepted by the gate with the planner's margin.
+        code: The gate's code (:class:`sim.gate.GateCode` value), or :data:`MARGIN` /
+            :data:`ENVELOPE`.
+        reason: Human-readable reason when refused.
+        q_rad: Predicted holding configuration (None when the gate found none).
+        w: Predicted w there (None when unknown).
+        heading: The heading the capsule is predicted to take there (the field's, eq. 7).
+        magnet_m: The magnet's predicted position [m].
+    """
+
+    ok: bool
+    code: str
+    reason: str | None
+    q_rad: np.ndarray | None
+    w: float | None
+    heading: np.ndarray | None
+    magnet_m: np.ndarray | None
+
+
+class PoseGate:
+    """Judges capsule poses with the gate (module docstring).
+
+    Args:
+        arm, params: The system.
+        limits: The gate's limits (the backend's); the threshold is the operator's.
+        w_margin: Relative margin above the threshold the plan keeps, ≥ 0.
+        weights: W the controller runs with (None: the gate's default).
+        magnet_clear: Extra check of a magnet position [m] (e.g. outside the body envelope),
+            returning None when fine or the reason; None = only the gate's own checks.
+    """
+
+    def __init__(
+        self,
+        arm: ArmMagnet,
+        params: Params,
+        limits: GateLimits,
+        w_margin: float = 0.25,
+        weights: np.ndarray | None = None,
+        magnet_clear: Callable[[np.ndarray], str | None] | None = None,
+    ) -> None:
+        if not (math.isfinite(w_margin) and w_margin >= 0.0):
+            raise OutOfRangeError("w_margin", w_margin, ">= 0")
+        self.arm, self.params, self.limits = arm, params, limits
+        self.w_margin = w_margin
+        self.w_plan = limits.w_threshold * (1.0 + w_margin)
+        self.weights = weights
+        self.magnet_clear = magnet_clear
+        # The gate's "raises w" exception does not apply to a plan: judge at the plan's w.
+        self._limits = replace(limits, w_threshold=self.w_plan)
+        self.calls = 0
+
+    def check(self, q_start_rad: np.ndarray, position_m: np.ndarray, heading: np.ndarray):
+        """The verdict on holding the capsule at ``position_m`` with ``heading``."""
+        self.calls += 1
+        d = gate_target(
+            self.arm, self.params, self._limits, q_start_rad, position_m, position_m, heading,
+            weights=self.weights,
+        )  # fmt: skip
+        if d.q_predicted_rad is None:
+            return PoseVerdict(False, d.code.value, d.reason, None, d.w_predicted, None, None)
+        q = d.q_predicted_rad
+        magnet = self.arm.magnet_pose(q)
+        reached = aligned_heading(np.asarray(position_m, float) - magnet.position_m, magnet.dipole)
+        if not d.accepted:
+            return PoseVerdict(False, d.code.value, d.reason, q, d.w_predicted, reached, None)
+        if d.w_predicted is None or d.w_predicted < self.w_plan:
+            why = f"w {d.w_predicted:.2f} below the plan's {self.w_plan:.2f}"
+            return PoseVerdict(False, MARGIN, why, q, d.w_predicted, reached, magnet.position_m)
+        magnet_m = magnet.position_m
+        if self.magnet_clear is not None:
+            why = self.magnet_clear(magnet_m)
+            if why is not None:
+                return PoseVerdict(False, ENVELOPE, why, q, d.w_predicted, reached, magnet_m)
+        return PoseVerdict(True, GateCode.OK.value, None, q, d.w_predicted, reached, magnet_m)

@@ -1,0 +1,228 @@
+"""The exam as it runs: coverage from the capsule's true pose, progress, pauses and re-planning.
+
+An :class:`ExamSession` watches the closed loop once per control tick (:meth:`ExamSession.tick`):
+
+- it adds what the capsule's camera sees to the exam's :class:`sim.camera.Coverage` at
+  ``coverage_hz`` (the camera node's rule and rate; the true pose, as the camera renders);
+- it pauses the tour when the capsule is **off its path** (the estimate farther than
+  ``off_path_m`` from the reference for ``off_path_s``) or localization is lost, and asks for a
+  re-plan once localization is back;
+- when a tour ends with the goals not met (views the loop did not quite reach), it asks for a
+  re-plan of what is still unseen, at most ``max_replans`` times;
+- a resume after an operator's pause (or a take-over: a jog pauses the exam) re-plans too,
+  from wherever the operator left the capsule.
+
+Planning itself (:meth:`ExamSession.replan`) takes wall time (seconds): the experiment calls it
+inline, the backend off the simulation lock. The session never moves the arm itself: a plan
+becomes the simulation's preset (:meth:`sim.simulation.Simulation.start_preset`), which the
+loop plays like the paper's maneuvers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from sim.camera import LANDMARK_COMPLETE_FRACTION, Coverage
+from sim.errors import OutOfRangeError
+from sim.estimation.localization import LocalizationStatus
+from sim.scenario.exam.planner import ExamPlan, ExamPlanner
+from sim.scenario.exam.views import ViewComputer
+from sim.scenario.presets import PresetState
+
+#: Why the session paused a tour by itself (the operator's pauses carry their own words).
+LOCALIZATION_LOST = "localization lost"
+OFF_PATH = "off path"
+
+
+class ExamPhase(StrEnum):
+    """Where the exam is."""
+
+    IDLE = "idle"
+    """Not started."""
+    TOURING = "touring"
+    """A tour is playing."""
+    PAUSED = "paused"
+    """The tour is held (operator, take-over, off path or localization lost)."""
+    REPLAN = "replan"
+    """A new plan is wanted (after a pause, a detour, or a tour that left faces unseen)."""
+    DONE = "done"
+    """The goals are met, or nothing more can be planned."""
+
+
+class ReplanReason(StrEnum):
+    """Why the session asks for a new plan."""
+
+    START = "start"
+    RESUMED = "resumed"
+    OFF_PATH = "off_path"
+    UNSEEN_LEFT = "unseen_left"
+
+
+@dataclass(frozen=True)
+class ExamSettings:
+    """How the exam runs (SI units).
+
+    Attributes:
+        coverage_hz: Coverage updates per simulated second (the camera node's rate).
+        off_path_m: Estimate-to-reference distance that counts as off the path [m].
+        off_path_s: ... when it lasts this long [s].
+        total_goal: The exam is done when this fraction of the mucosa is seen ...
+        landmark_goal: ... and each landmark reaches this fraction.
+        max_replans: Re-plans of unseen faces after a tour ends (pauses do not count).
+    """
+
+    coverage_hz: float = 12.5
+    off_path_m: float = 0.012
+    off_path_s: float = 1.0
+    total_goal: float = 0.985
+    landmark_goal: float = 0.97
+    max_replans: int = 3
+
+    def __post_init__(self) -> None:
+        if not 0.1 <= self.coverage_hz <= 100.0:
+            raise OutOfRangeError("coverage_hz", self.coverage_hz, "[0.1, 100] Hz")
+        if not 0.0 < self.off_path_m <= 0.1:
+            raise OutOfRangeError("off_path_m", self.off_path_m, "(0, 0.1] m")
+        for name in ("total_goal", "landmark_goal"):
+            v = getattr(self, name)
+            if not 0.0 < v <= 1.0:
+                raise OutOfRangeError(name, v, "a fraction in (0, 1]")
+        if self.max_replans < 0:
+            raise OutOfRangeError("max_replans", self.max_replans, ">= 0")
+
+
+class ExamSession:
+    """One exam of one lumen (module docstring)."""
+
+    def __init__(self, planner: ExamPlanner, settings: ExamSettings = ExamSettings()) -> None:
+        self.planner = planner
+        self.settings = settings
+        self.viewer: ViewComputer = planner.views
+        self.coverage = Coverage(planner.lumen.scene)
+        self.phase = ExamPhase.IDLE
+        self.reason: ReplanReason | None = None
+        self.plan: ExamPlan | None = None
+        self.plans: list[ExamPlan] = []
+        self.replans_unseen = 0
+        self._next_coverage_s = -math.inf
+        self._off_since: float | None = None
+        self.paused_why: str | None = None
+
+    # -- what the operator does ------------------------------------------------------------
+
+    def start(self) -> None:
+        """A new exam: coverage cleared, a plan wanted."""
+        self.coverage.reset()
+        self.plans.clear()
+        self.replans_unseen = 0
+        self._request(ReplanReason.START)
+
+    def pause(self, sim, why: str = "operator") -> None:
+        """Hold the tour (an operator's pause, a jog taking over)."""
+        if sim.preset is not None:
+            sim.preset.pause(sim.t_s)
+        if self.phase in (ExamPhase.TOURING, ExamPhase.REPLAN):
+            self.phase = ExamPhase.PAUSED
+            self.paused_why = why
+
+    def resume(self) -> None:
+        """Go on from wherever the capsule is now: a plan of what is still unseen is wanted."""
+        if self.phase is ExamPhase.PAUSED:
+            self._request(ReplanReason.RESUMED)
+
+    # -- the loop --------------------------------------------------------------------------
+
+    def goals_met(self) -> bool:
+        lm = self.coverage.landmarks()
+        return self.coverage.total >= self.settings.total_goal and (
+            min(lm.values(), default=1.0) >= self.settings.landmark_goal
+        )
+
+    def observe(self, t_s: float, position_m: np.ndarray, orientation_wxyz: np.ndarray) -> int:
+        """Add what the camera sees from the capsule's pose, at ``coverage_hz``; new faces."""
+        if t_s + 1e-9 < self._next_coverage_s:
+            return 0
+        self._next_coverage_s = t_s + 1.0 / self.settings.coverage_hz
+        return self.coverage.add(self.viewer.seen_by_capsule(position_m, orientation_wxyz))
+
+    def tick(self, sim) -> ExamPhase:
+        """Watch one control tick of ``sim`` (after :meth:`Simulation.step_control`)."""
+        snap = sim.snapshot()
+        if self.phase is not ExamPhase.IDLE:
+            self.observe(snap.t_s, snap.capsule_position_m, snap.capsule_orientation_wxyz)
+        if self.phase is ExamPhase.TOURING:
+            if self.goals_met():
+                self._finish(sim)
+            elif snap.localization is LocalizationStatus.LOST:
+                self.pause(sim, LOCALIZATION_LOST)
+                self._off_since = None
+            elif self._off_path(snap):
+                self.pause(sim, OFF_PATH)
+            elif sim.preset is None or sim.preset.state is PresetState.DONE:
+                if self.replans_unseen >= self.settings.max_replans:
+                    self._finish(sim)
+                else:
+                    self.replans_unseen += 1
+                    self._request(ReplanReason.UNSEEN_LEFT)
+        elif (
+            self.phase is ExamPhase.PAUSED
+            and self.paused_why in (LOCALIZATION_LOST, OFF_PATH)
+            and snap.localization is LocalizationStatus.OK
+        ):
+            self._request(ReplanReason.OFF_PATH)
+        return self.phase
+
+    def replan(self, sim) -> ExamPlan | None:
+        """Plan what is unseen from the loop's present state and start it as the preset."""
+        if self.phase is not ExamPhase.REPLAN:
+            return None
+        snap = sim.snapshot()
+        plan = self.planner.plan(
+            snap.q_rad, snap.capsule_position_estimate_m, snap.capsule_heading_estimate,
+            seen=self.coverage.seen,
+        )  # fmt: skip
+        self.plan = plan
+        self.plans.append(plan)
+        if len(plan.views) == 0:
+            self._finish(sim)
+            return plan
+        sim.start_preset(plan.tour)
+        self.phase = ExamPhase.TOURING
+        self.paused_why = None
+        self._off_since = None
+        return plan
+
+    def progress(self) -> float:
+        """0..1: the coverage relative to the goals (the least advanced of total and landmarks)."""
+        lm = self.coverage.landmarks()
+        parts = [self.coverage.total / self.settings.total_goal]
+        parts += [v / self.settings.landmark_goal for v in lm.values()]
+        return float(min(1.0, min(parts)))
+
+    def checklist(self) -> dict[str, bool]:
+        """Each landmark complete (≥ :data:`sim.camera.LANDMARK_COMPLETE_FRACTION`)?"""
+        return {k: v >= LANDMARK_COMPLETE_FRACTION for k, v in self.coverage.landmarks().items()}
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _request(self, reason: ReplanReason) -> None:
+        self.phase = ExamPhase.REPLAN
+        self.reason = reason
+
+    def _finish(self, sim) -> None:
+        self.phase = ExamPhase.DONE
+        if sim.preset is not None:
+            sim.stop_preset()
+
+    def _off_path(self, snap) -> bool:
+        err = float(np.linalg.norm(snap.capsule_position_estimate_m - snap.target_position_m))
+        if err <= self.settings.off_path_m:
+            self._off_since = None
+            return False
+        if self._off_since is None:
+            self._off_since = snap.t_s
+        return snap.t_s - self._off_since >= self.settings.off_path_s
