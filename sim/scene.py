@@ -15,7 +15,13 @@ from enum import StrEnum
 
 import numpy as np
 
-from sim.anatomy import BodyEnvelope, StomachMesh, default_stomach, default_stomach_sdf
+from sim.anatomy import (
+    BodyEnvelope,
+    DistanceGrid,
+    StomachMesh,
+    default_stomach,
+    default_stomach_sdf,
+)
 from sim.params import Params
 from sim.plant.walls import Walls, stomach_walls, tank_walls
 from sim.workspace import StomachWorkspace, TankWorkspace, magnet_radius_m
@@ -79,8 +85,28 @@ def scene_setup(
             TankWorkspace(params, tank_margin_m, magnet_clearance_m),
             np.asarray(params.scene.tank_center_m, dtype=float),
         )
-    mesh, grid = default_stomach(), default_stomach_sdf()
-    envelope = _envelope()
+    return stomach_setup(
+        default_stomach(),
+        default_stomach_sdf(),
+        params,
+        stomach_margin_m=stomach_margin_m,
+        magnet_clearance_m=magnet_clearance_m,
+        envelope=_envelope(),
+    )
+
+
+def stomach_setup(
+    mesh: StomachMesh,
+    grid: DistanceGrid,
+    params: Params,
+    *,
+    stomach_margin_m: float = 0.003,
+    magnet_clearance_m: float = 0.02,
+    envelope: BodyEnvelope | None = None,
+) -> SceneSetup:
+    """The stomach scene of any phantom ``mesh`` with its distance ``grid`` (e.g. a generated
+    variant); ``envelope`` defaults to :func:`body_envelope` of the mesh."""
+    envelope = envelope or body_envelope(mesh)
     workspace = StomachWorkspace(
         mesh,
         grid,
@@ -91,7 +117,7 @@ def scene_setup(
         magnet_clearance_m,
     )
     return SceneSetup(
-        scene,
+        Scene.STOMACH,
         stomach_walls(params, grid, mesh.home_m),
         workspace,
         mesh.home_m.copy(),

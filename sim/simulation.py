@@ -32,7 +32,7 @@ from sim.plant.capsule import CapsulePlant
 from sim.plant.fields import FieldModel, MagnetState, magnet_state, make_field
 from sim.scenario.maneuvers import Maneuver
 from sim.scenario.presets import PresetRunner, PresetState, hover_configuration
-from sim.scene import Scene, scene_setup
+from sim.scene import Scene, SceneSetup, scene_setup
 from sim.workspace import WorkspaceViolation
 
 DOWN = np.array([0.0, 0.0, -1.0])
@@ -105,12 +105,16 @@ class Simulation:
         params: Params | None = None,
         config: SimulationConfig | None = None,
         arm: ArmMagnet | None = None,
+        setup: SceneSetup | None = None,
     ) -> None:
+        """``setup``: the scene's walls, workspace and home, e.g. a generated phantom's
+        (:func:`sim.scene.stomach_setup`); None = :func:`sim.scene.scene_setup` of
+        ``config.scene``."""
         self.params = params or load_params()
         self.config = config or SimulationConfig()
         self.arm = arm or ArmMagnet(self.params)
         gate = self.config.gate
-        self.setup = scene_setup(
+        self.setup = setup or scene_setup(
             self.config.scene,
             self.params,
             tank_margin_m=gate.tank_margin_m,

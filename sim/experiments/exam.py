@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.experiments.runner import RunSettings, simulation_for
+from sim.experiments.runner import RunSettings
 from sim.plant.fields import FieldModel
 from sim.scenario.exam.session import ExamPhase, ExamSession, ExamSettings
 
@@ -62,7 +62,7 @@ class ExamSpec:
 
 def run_exam(spec: ExamSpec, out: Path | None = None) -> dict:
     """Run one exam; its metrics (and the plot in ``out`` when given). May raise."""
-    from sim.scenario.exam.scenes import exam_planner
+    from sim.scenario.exam.scenes import exam_planner, exam_simulation
 
     wall0 = time.perf_counter()
     settings = RunSettings(
@@ -71,8 +71,8 @@ def run_exam(spec: ExamSpec, out: Path | None = None) -> dict:
         field_model=FieldModel(spec.field),
         seed=spec.seed,
     )
-    sim = simulation_for(settings)
-    planner = exam_planner(spec.variant, sim)
+    sim, lumen = exam_simulation(spec.variant, settings)
+    planner = exam_planner(spec.variant, sim, lumen)
     setup_s = time.perf_counter() - wall0
     lumen = planner.lumen
     period = sim.config.controller.period_s

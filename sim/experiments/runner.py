@@ -49,14 +49,18 @@ class RunSettings:
     tail_s: float = 2.0
 
 
-def simulation_for(settings: RunSettings, params: Params | None = None, arm=None) -> Simulation:
-    config = SimulationConfig(
+def simulation_config(settings: RunSettings) -> SimulationConfig:
+    """The simulation's configuration for ``settings`` (the tank scene)."""
+    return SimulationConfig(
         field_model=settings.field_model,
         sensor=SensorConfig(rate_hz=settings.localization_hz, noise_std_m=settings.noise_std_m),
         controller=_controller_config(settings),
         seed=settings.seed,
     )
-    return Simulation(params or load_params(), config, arm=arm)
+
+
+def simulation_for(settings: RunSettings, params: Params | None = None, arm=None) -> Simulation:
+    return Simulation(params or load_params(), simulation_config(settings), arm=arm)
 
 
 def _controller_config(settings: RunSettings) -> ControllerConfig:

@@ -36,7 +36,7 @@ CARDIA_M = np.array([-0.006, 0.024, 0.012])
 CARDIA_RADIUS_M = 0.020
 
 
-def _implicit(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _implicit_and_arc(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """min over the centreline's segments of |x − c(t)| − r(t) (negative inside), c and r
     linear along each segment, t the projection of x; and the normalized arc length there."""
     seg = np.diff(KNOTS_M, axis=0)
@@ -54,6 +54,13 @@ def _implicit(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return best, s_best
 
 
+def standin_distance_m(points_m: np.ndarray) -> np.ndarray:
+    """The stand-in's signed distance [m] at (n, 3) local points (negative inside): the
+    tube's implicit function, within a fraction of a millimetre of the true distance near the
+    wall (the radius changes slowly along the centreline)."""
+    return _implicit_and_arc(np.asarray(points_m, dtype=float).reshape(-1, 3))[0]
+
+
 def standin_stomach(
     centre_m: np.ndarray, spacing_m: float = 0.003
 ) -> tuple[trimesh.Trimesh, np.ndarray]:
@@ -63,7 +70,7 @@ def standin_stomach(
     hi = KNOTS_M.max(axis=0) + RADII_M.max() + 2 * spacing_m
     axes = [np.arange(lo[k], hi[k] + spacing_m, spacing_m) for k in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-    values, _ = _implicit(grid.reshape(-1, 3))
+    values, _ = _implicit_and_arc(grid.reshape(-1, 3))
     verts, faces, _, _ = marching_cubes(
         values.reshape(grid.shape[:3]), 0.0, spacing=(spacing_m,) * 3, allow_degenerate=False
     )
@@ -76,7 +83,7 @@ def standin_stomach(
 
 def _labels(centroids: np.ndarray) -> np.ndarray:
     """Landmark of each face from its nearest centreline point (and the cardia's disc)."""
-    _, s = _implicit(centroids)
+    _, s = _implicit_and_arc(centroids)
     names = LANDMARK_NAMES
     out = np.where(
         s < 0.22,
