@@ -118,6 +118,7 @@ def greedy_cover(
     pref = np.ones(n_views) if preference is None else np.asarray(preference, dtype=float)
     extra: dict[int, tuple[np.ndarray, float]] = {}  # admitted replacements: faces, preference
     admitted: set[int] = set()
+    progress = _Progress(covered, areas_m2, labels, n_landmarks)
 
     def faces(i: int) -> np.ndarray:
         return extra[i][0] if i in extra else faces_of(i)
@@ -131,8 +132,7 @@ def greedy_cover(
     chosen: list[int] = []
     refused: list[int] = []
     while heap and len(chosen) < targets.max_views:
-        total, per = fractions(covered, areas_m2, labels, n_landmarks)
-        if total >= targets.total and min(per, default=1.0) >= targets.landmark:
+        if progress.total >= targets.total and progress.worst_landmark >= targets.landmark:
             break
         _, i = heapq.heappop(heap)
         g = gain(i)
@@ -153,5 +153,35 @@ def greedy_cover(
                 continue
             admitted.add(i)
         chosen.append(i)
-        covered[faces(i)] = True
+        progress.add(faces(i))
     return CoverResult(chosen, covered, refused)
+
+
+class _Progress:
+    """Covered area, total and per landmark, kept up to date as faces are added."""
+
+    def __init__(self, covered, areas_m2, labels, n_landmarks) -> None:
+        self.covered, self.areas, self.labels = covered, areas_m2, labels
+        self.area_total = float(areas_m2.sum())
+        self.area_lm = np.array([areas_m2[labels == k].sum() for k in range(n_landmarks)])
+        self.seen_lm = np.array(
+            [areas_m2[(labels == k) & covered].sum() for k in range(n_landmarks)]
+        )
+        self.seen = float(areas_m2[covered].sum())
+
+    def add(self, faces: np.ndarray) -> None:
+        new = faces[~self.covered[faces]]
+        self.covered[new] = True
+        self.seen += float(self.areas[new].sum())
+        lab = self.labels[new]
+        ok = lab >= 0
+        np.add.at(self.seen_lm, lab[ok], self.areas[new][ok])
+
+    @property
+    def total(self) -> float:
+        return self.seen / self.area_total
+
+    @property
+    def worst_landmark(self) -> float:
+        has = self.area_lm > 0
+        return float((self.seen_lm[has] / self.area_lm[has]).min()) if has.any() else 1.0

@@ -55,6 +55,36 @@ class PoseVerdict:
     magnet_m: np.ndarray | None
 
 
+class QuickMagnetCheck:
+    """A scene's workspace (:mod:`sim.workspace`) with an exact shortcut for the magnet.
+
+    A magnet whose distance to the body envelope's bounding box is at least the clearance it
+    needs is outside the envelope by at least as much (the box contains the envelope), so the
+    exact point–surface query is skipped; every other magnet position, and every target, is
+    judged by the workspace itself. Decisions are the workspace's
+    (``tests/scenario/exam/test_gating.py``); the planner asks hundreds of them.
+    """
+
+    def __init__(self, workspace) -> None:
+        self.workspace = workspace
+        env = getattr(workspace, "envelope", None)
+        self._box = None if env is None else (env.centre_m - env.semi_axes_m,
+                                              env.centre_m + env.semi_axes_m)  # fmt: skip
+        self._required = getattr(workspace, "required_magnet_m", None)
+
+    def check_target(self, p_m: np.ndarray):
+        return self.workspace.check_target(p_m)
+
+    def check_magnet(self, p_m: np.ndarray):
+        if self._box is not None and self._required is not None:
+            p = np.asarray(p_m, dtype=float)
+            lo, hi = self._box
+            gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
+            if math.sqrt(float(gap @ gap)) >= self._required:
+                return None
+        return self.workspace.check_magnet(p_m)
+
+
 class PoseGate:
     """Judges capsule poses with the gate (module docstring).
 
@@ -84,7 +114,8 @@ class PoseGate:
         self.weights = weights
         self.magnet_clear = magnet_clear
         # The gate's "raises w" exception does not apply to a plan: judge at the plan's w.
-        self._limits = replace(limits, w_threshold=self.w_plan)
+        workspace = limits.workspace and QuickMagnetCheck(limits.workspace)
+        self._limits = replace(limits, w_threshold=self.w_plan, workspace=workspace)
         self.calls = 0
 
     def check(self, q_start_rad: np.ndarray, position_m: np.ndarray, heading: np.ndarray):

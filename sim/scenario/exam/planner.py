@@ -24,10 +24,13 @@ seen: candidates, atlas and graph are kept; only cover and tour are redone.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import time
 from collections import Counter
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -63,7 +66,10 @@ class PlannerSettings:
         margin_m: Gap kept between the capsule and the wall at every pose and along paths [m].
         targets: When the cover is good enough.
         timing: Speeds of the tour.
-        w_margin: The plan keeps w ≥ threshold · (1 + w_margin).
+        w_margin: The plan keeps w ≥ threshold · (1 + w_margin): twice the threshold by
+            default, because the realized w dips below the predicted one where the wrist is
+            near its singularity and the noise shakes it (measured: to a fifth of it at a
+            predicted w of 2.5 with 0.5 mm noise).
         segment_step_s: Largest time between gated samples of a leg [s].
     """
 
@@ -73,7 +79,7 @@ class PlannerSettings:
     margin_m: float = 0.004
     targets: CoverTargets = field(default_factory=CoverTargets)
     timing: TourTiming = field(default_factory=TourTiming)
-    w_margin: float = 0.25
+    w_margin: float = 1.0
     segment_step_s: float = 0.5
 
 
@@ -136,6 +142,8 @@ class ExamPlanner:
         limits: When a face counts as seen (the camera's).
         weights: W the controller runs with.
         magnet_clear: Extra magnet check (e.g. the body envelope), see :class:`PoseGate`.
+        view_cache: An ``.npz`` holding the candidate views of this lumen and these settings
+            (read if present, written if not); None = computed every time.
     """
 
     def __init__(
@@ -149,6 +157,7 @@ class ExamPlanner:
         limits: ViewingLimits | None = None,
         weights: np.ndarray | None = None,
         magnet_clear=None,
+        view_cache: Path | None = None,
     ) -> None:
         self.lumen, self.settings = lumen, settings
         self.gate = PoseGate(arm, params, gate_limits, settings.w_margin, weights, magnet_clear)
@@ -162,8 +171,18 @@ class ExamPlanner:
         self.home_m = nodes[int(np.argmin(sd))]  # the roomiest node
         self.atlas = self._heading_atlas()
         positions = free_positions(lumen, s.view_spacing_m, s.margin_m)
-        ok = [j for j, q in enumerate(self.atlas.q) if q is not None]
-        self.candidates: ViewSet = self.views.view_set(positions, self.headings[ok], s.margin_m)
+        if view_cache is not None and Path(view_cache).is_file():
+            every = ViewComputer.load(view_cache)
+        else:
+            every = self.views.view_set(positions, self.headings, s.margin_m)
+            if view_cache is not None:
+                tmp = Path(view_cache).with_suffix(f".{os.getpid()}.tmp.npz")
+                with contextlib.suppress(OSError):
+                    self.views.save(every, tmp)
+                    tmp.replace(view_cache)
+        # Only headings the arm gives (the atlas) stay candidates.
+        held = np.array([q is not None for q in self.atlas.q])
+        self.candidates: ViewSet = every.subset(held[self._nearest_heading(every.headings)])
         self._heading_of = self._nearest_heading(self.candidates.headings)
         union = np.asarray(self.candidates.seen.sum(axis=0)).ravel() > 0
         self.reachable = union
@@ -231,8 +250,7 @@ class ExamPlanner:
         next_id = [len(cand)]
         w_pref = self._preference()
 
-        def faces_of(i: int) -> np.ndarray:
-            return cand.seen[i].indices
+        faces_of = cand.faces
 
         def admit(i: int):
             p, h = cand.positions_m[i], cand.headings[i]

@@ -14,6 +14,7 @@ variant in one process reuse it (:func:`exam_planner`).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 from pathlib import Path
 
@@ -27,6 +28,10 @@ from sim.scenario.exam.planner import ExamPlanner, PlannerSettings
 
 #: Where generated variants are cached (``MAGCAP_CACHE_DIR`` overrides it).
 DEFAULT_CACHE_DIR = Path(__file__).resolve().parents[3] / ".cache"
+
+
+#: Bumped when the candidate views' computation changes (invalidates cached view sets).
+VIEWS_FORMAT = 1
 
 
 def cache_dir() -> Path:
@@ -117,6 +122,19 @@ def exam_planner(
     if key not in _PLANNERS:
         _PLANNERS.clear()  # planners are large
         _PLANNERS[key] = ExamPlanner(
-            lumen, ArmMagnet(sim.params), sim.params, sim.config.gate, np.array(q_home), settings
-        )
+            lumen, ArmMagnet(sim.params), sim.params, sim.config.gate, np.array(q_home), settings,
+            view_cache=_view_cache(lumen, settings, q_home),
+        )  # fmt: skip
     return _PLANNERS[key]
+
+
+def _view_cache(lumen: Lumen, settings: PlannerSettings, q_home: tuple) -> Path:
+    """Where the candidate views of ``lumen`` and ``settings`` are cached (content-keyed)."""
+    mesh = lumen.scene.mesh
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    h.update(repr((settings, lumen.capsule, q_home, VIEWS_FORMAT)).encode())
+    where = cache_dir()
+    where.mkdir(parents=True, exist_ok=True)
+    return where / f"views-{h.hexdigest()[:20]}.npz"

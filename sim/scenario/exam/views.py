@@ -71,6 +71,22 @@ class ViewSet:
     def __len__(self) -> int:
         return len(self.positions_m)
 
+    def subset(self, rows: np.ndarray) -> ViewSet:
+        """The views ``rows`` (indices or a boolean mask), in order."""
+        rows = np.flatnonzero(rows) if np.asarray(rows).dtype == bool else np.asarray(rows)
+        return ViewSet(
+            self.positions_m[rows], self.headings[rows], self.clearance_m[rows], self.seen[rows]
+        )
+
+    def faces(self, i: int) -> np.ndarray:
+        """Faces seen from pose ``i`` (sorted indices; a view into the matrix)."""
+        m = self.seen
+        return m.indices[m.indptr[i] : m.indptr[i + 1]]
+
+
+#: Edge of the cells whose faces within reach are cached together [m].
+NEAR_CELL_M = 0.008
+
 
 class ViewComputer:
     """Faces seen from capsule poses, by :func:`sim.camera.visible_faces`' rule (module doc)."""
@@ -82,37 +98,52 @@ class ViewComputer:
         self._tree = cKDTree(scene.face_centroids_m)
         self._cos_fov = math.cos(math.radians(0.5 * limits.fov_deg))
         self._cos_inc = math.cos(math.radians(limits.max_incidence_deg)) - 1e-12
+        self._reach = limits.working_distance_m + lumen.capsule.lens_offset_m
+        self._near: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def near_faces(self, position_m: np.ndarray) -> np.ndarray:
-        """Faces within reach of any lens pose of a capsule centred at ``position_m``."""
-        reach = self.limits.working_distance_m + self.lumen.capsule.lens_offset_m + 1e-9
-        return np.asarray(self._tree.query_ball_point(position_m, reach), dtype=np.int64)
+    def near_faces(self, position_m: np.ndarray):
+        """(faces, their centroids, their normals) within reach of any lens pose of a capsule
+        centred at ``position_m``: a superset, cached per cell of :data:`NEAR_CELL_M`."""
+        cell = tuple(int(k) for k in np.floor(np.asarray(position_m) / NEAR_CELL_M))
+        hit = self._near.get(cell)
+        if hit is None:
+            centre = (np.asarray(cell) + 0.5) * NEAR_CELL_M
+            reach = self._reach + 0.5 * math.sqrt(3.0) * NEAR_CELL_M + 1e-9
+            idx = np.sort(np.asarray(self._tree.query_ball_point(centre, reach), dtype=np.int64))
+            scene = self.lumen.scene
+            hit = (idx, scene.face_centroids_m[idx], scene.face_normals[idx])
+            if len(self._near) > 4096:
+                self._near.clear()
+            self._near[cell] = hit
+        return hit
 
-    def seen_from(self, pose: CameraPose, near: np.ndarray | None = None) -> np.ndarray:
-        """Sorted faces seen from the lens ``pose``; ``near`` restricts the faces tested
-        (a superset of what the pose can see, e.g. :meth:`near_faces`)."""
+    def seen_from(self, pose: CameraPose, near=None) -> np.ndarray:
+        """Sorted faces seen from the lens ``pose``; ``near``: a superset of the faces it can
+        see as :meth:`near_faces` gives it (None: every face)."""
         scene = self.lumen.scene
-        idx = np.arange(scene.n_faces) if near is None else near
+        if near is None:
+            near = (np.arange(scene.n_faces), scene.face_centroids_m, scene.face_normals)
+        idx, cen, nor = near
         if len(idx) == 0:
             return idx
-        v = scene.face_centroids_m[idx] - pose.origin_m
+        v = cen - pose.origin_m
         dist = np.sqrt(np.einsum("ij,ij->i", v, v))
-        ok = (dist <= self.limits.working_distance_m) & (dist > 1e-9)
-        idx, v, dist = idx[ok], v[ok], dist[ok]
-        u = v / dist[:, None]
+        ok = np.flatnonzero((dist <= self.limits.working_distance_m) & (dist > 1e-9))
+        u = v[ok] / dist[ok, None]
         keep = (u @ pose.axis >= self._cos_fov) & (
-            np.abs(np.einsum("ij,ij->i", u, scene.face_normals[idx])) >= self._cos_inc
+            np.abs(np.einsum("ij,ij->i", u, nor[ok])) >= self._cos_inc
         )
-        idx, u = idx[keep], u[keep]
-        if len(idx) == 0:
-            return idx
+        sel, u = ok[keep], u[keep]
+        if len(sel) == 0:
+            return idx[sel]
+        faces = idx[sel]
         hits = scene.cast(pose.origin_m, u)
-        return np.sort(idx[hits.face == idx])
+        return faces[hits.face == faces]  # idx sorted, so these are too
 
     def seen_by_capsule(self, position_m: np.ndarray, orientation_wxyz: np.ndarray) -> np.ndarray:
         """Faces seen by a capsule at its (true) pose, as the console's coverage counts them."""
         pose = camera_pose(position_m, orientation_wxyz, self.lumen.capsule.lens_offset_m)
-        return self.seen_from(pose, self.near_faces(pose.origin_m))
+        return self.seen_from(pose, self.near_faces(position_m))
 
     def view_set(self, positions_m: np.ndarray, headings: np.ndarray, margin_m: float) -> ViewSet:
         """Every clear (position, heading) pair of the given positions and headings."""
@@ -144,3 +175,23 @@ class ViewComputer:
             np.asarray(keep_c),
             seen,
         )
+
+    def save(self, views: ViewSet, path) -> None:
+        """Write a view set (``.npz``)."""
+        m = views.seen
+        np.savez(
+            path, positions_m=views.positions_m, headings=views.headings,
+            clearance_m=views.clearance_m, indptr=m.indptr, indices=m.indices,
+            n_faces=np.array([m.shape[1]]),
+        )  # fmt: skip
+
+    @staticmethod
+    def load(path) -> ViewSet:
+        """Read what :meth:`save` wrote."""
+        with np.load(path) as z:
+            n = len(z["positions_m"])
+            seen = sparse.csr_matrix(
+                (np.ones(len(z["indices"]), bool), z["indices"], z["indptr"]),
+                shape=(n, int(z["n_faces"][0])),
+            )
+            return ViewSet(z["positions_m"], z["headings"], z["clearance_m"], seen)
