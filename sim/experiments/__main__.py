@@ -7,6 +7,11 @@ writes one folder per experiment, RCM at 30/60/90 Hz, and ``summary.md``.
 
 ``python -m sim.experiments sweep --out DIR ...`` runs the robustness study over a grid of
 settings (see :mod:`sim.experiments.sweep`, ``sweep --help``).
+
+``python -m sim.experiments exam --out DIR [--seed N] [--stomach VARIANT]`` runs the autonomous
+coverage exam in the stomach (:mod:`sim.experiments.exam`); ``exam-sweep --out DIR --variants N
+--seeds K [--executor local|dask] [--address ...]`` runs it over variants and seeds
+(:mod:`sim.experiments.exam_sweep`).
 """
 
 from __future__ import annotations
@@ -42,8 +47,14 @@ def main(argv: list[str] | None = None) -> int:
         from sim.experiments.sweep import main as sweep_main
 
         return sweep_main(argv[1:])
+    if argv and argv[0] == "exam-sweep":
+        from sim.experiments.exam_sweep import main as exam_sweep_main
+
+        return exam_sweep_main(argv[1:])
+    if argv and argv[0] == "exam":
+        return _exam(argv[1:])
     parser = argparse.ArgumentParser(prog="python -m sim.experiments", description=__doc__)
-    parser.add_argument("name", choices=[*EXPERIMENTS, "all", "sweep"])
+    parser.add_argument("name", choices=[*EXPERIMENTS, "all", "sweep", "exam", "exam-sweep"])
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--localization-hz", type=float, default=90.0)
     parser.add_argument("--noise-mm", type=float, default=0.5, help="localization σ per axis")
@@ -85,6 +96,35 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "summary.md").write_text(summary_markdown(results, rcm, settings))
     print((args.out / "summary.md").read_text())
     print(f"wall {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _exam(argv: list[str]) -> int:
+    from sim.experiments.exam import ExamSpec, run_exam
+
+    parser = argparse.ArgumentParser(prog="python -m sim.experiments exam")
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--stomach", type=int, default=0, help="variant (0 = the shipped one)")
+    parser.add_argument("--localization-hz", type=float, default=90.0)
+    parser.add_argument("--noise-mm", type=float, default=0.5, help="localization σ per axis")
+    parser.add_argument("--field", choices=[m.value for m in FieldModel], default="distorted")
+    parser.add_argument("--time-limit-s", type=float, default=ExamSpec.time_limit_s)
+    args = parser.parse_args(argv)
+    if args.stomach < 0:
+        parser.error(f"--stomach must be ≥ 0, got {args.stomach}")
+    if not 1.0 <= args.localization_hz <= 1000.0:
+        parser.error(f"--localization-hz must be in [1, 1000], got {args.localization_hz}")
+    if not 0.0 <= args.noise_mm <= 50.0:
+        parser.error(f"--noise-mm must be in [0, 50], got {args.noise_mm}")
+    if not 1.0 <= args.time_limit_s <= 3600.0:
+        parser.error(f"--time-limit-s must be in [1, 3600], got {args.time_limit_s}")
+    spec = ExamSpec(
+        variant=args.stomach, seed=args.seed, noise_mm=args.noise_mm,
+        localization_hz=args.localization_hz, field=args.field, time_limit_s=args.time_limit_s,
+    )  # fmt: skip
+    metrics = run_exam(spec, args.out)
+    print(json.dumps(metrics, indent=2))
     return 0
 
 

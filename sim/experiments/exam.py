@@ -8,7 +8,8 @@ node's rate, pauses and re-plans as the loop needs (:mod:`sim.scenario.exam.sess
 goals are met, nothing more can be planned, or ``time_limit_s``.
 
 ``metrics.json`` keys: ``coverage_fraction``, ``landmark_coverage`` (six), ``time_to_90_s``,
-``time_to_95_s`` (and ``time_to_97_s``, the moonshot's; null if never reached), ``exam_seconds``, ``w_min`` (realized, over the exam),
+``time_to_95_s`` (and ``time_to_97_s``, the moonshot's; null if never reached),
+``exam_seconds``, ``w_min`` (realized, over the exam),
 ``gate_refusals`` (planned poses and leg samples the gate refused, over every plan),
 ``position_error_mm_mean`` (true position to the reference), ``wall_contacts`` (times the
 capsule came within ``CONTACT_GAP_M`` of the wall), ``wall_seconds`` (time in contact),
