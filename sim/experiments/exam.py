@@ -10,7 +10,9 @@ goals are met, nothing more can be planned, or ``time_limit_s``.
 ``metrics.json`` keys: ``coverage_fraction``, ``landmark_coverage`` (six), ``time_to_90_s``,
 ``time_to_95_s`` (and ``time_to_97_s``, the moonshot's; null if never reached),
 ``exam_seconds``, ``w_min`` (realized, over the exam),
-``gate_refusals`` (planned poses and leg samples the gate refused, over every plan),
+``gate_refusals`` (samples of the played tours the simulation's gate refuses when each tour
+is re-judged before it plays: :meth:`ExamSession.check_tour`), ``planner_gate_refusals``
+(candidate poses and leg samples the gate refused while planning, avoided by the plan),
 ``position_error_mm_mean`` (true position to the reference), ``wall_contacts`` (times the
 capsule came within ``CONTACT_GAP_M`` of the wall), ``wall_seconds`` (time in contact),
 ``left_lumen`` (the true centre outside the wall at any tick), ``w_below_threshold_s``, the
@@ -130,6 +132,14 @@ def _named(lumen, values) -> dict[str, float]:
     return {name: float(v) for name, v in zip(lumen.scene.landmarks, values, strict=True)}
 
 
+def _from_gate(code: str) -> bool:
+    """Whether a planner refusal code (``code`` or ``leg_MODE:code``) is the gate's."""
+    from sim.gate import GateCode
+    from sim.scenario.exam.gating import ENVELOPE, MARGIN
+
+    return code.rsplit(":", 1)[-1] in {*(c.value for c in GateCode), MARGIN, ENVELOPE}
+
+
 class _Recorder:
     """Per-tick figures of an exam, and its metrics."""
 
@@ -179,9 +189,7 @@ class _Recorder:
         for plan in session.plans:
             for k, v in plan.refusals.items():
                 refusals[k] = refusals.get(k, 0) + v
-        gate_codes = {
-            k: v for k, v in refusals.items() if k != "no_path" and not k.startswith("leg_")
-        }
+        gate_codes = {k: v for k, v in refusals.items() if _from_gate(k)}
         return {
             "coverage_fraction": session.coverage.total,
             "landmark_coverage": session.coverage.landmarks(),
@@ -194,7 +202,8 @@ class _Recorder:
             "w_min": float(w.min()) if len(w) else math.nan,
             "w_threshold": self.w_threshold,
             "w_below_threshold_s": float(np.count_nonzero(w < self.w_threshold) * dt),
-            "gate_refusals": int(sum(gate_codes.values()) + refusals.get("leg_refused", 0)),
+            "gate_refusals": session.gate_refusals,
+            "planner_gate_refusals": int(sum(gate_codes.values())),
             "refusals_by_code": refusals,
             "position_error_mm_mean": float(np.mean(self.err) * 1e3) if self.err else math.nan,
             "position_error_mm_max": float(np.max(self.err) * 1e3) if self.err else math.nan,

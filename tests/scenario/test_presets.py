@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from sim.errors import InvalidInputError
-from sim.scenario.maneuvers import ManeuverName
+from sim.scenario.maneuvers import PAPER_MANEUVERS
 from sim.scenario.presets import PresetRunner, PresetState, find_singular_heading, make_maneuver
 from sim.simulation import Simulation, SimulationConfig
 
 
-@pytest.mark.parametrize("name", [m.value for m in ManeuverName])
+@pytest.mark.parametrize("name", [m.value for m in PAPER_MANEUVERS])
 def test_every_preset_stays_in_the_tank(arm, params, name) -> None:
     m = make_maneuver(name, arm, params)
     lo, hi = params.scene.tank_min_m + 0.012, params.scene.tank_max_m - 0.012

@@ -15,8 +15,9 @@
 4. **Tour** (:mod:`sim.scenario.exam.tour`): order, clear paths, timeline; every leg is sampled
    (≤ ``segment_step_s`` of its timeline) and each sample judged by the gate by continuation
    from the previous one, with the capsule's clearance at its heading checked too. A leg is
-   tried three ways (heading slerped along it, turned first, turned last); a view no leg reaches
-   is dropped and the tour goes on from where it was.
+   tried four ways (heading slerped along it, turned first, turned last, turned straight down
+   for the move); a view no leg reaches is retried after the next views (from another
+   configuration) and dropped after :data:`MAX_RETRIES`.
 
 Re-planning after a pause or a detour calls :meth:`ExamPlanner.plan` again with what has been
 seen: candidates, atlas and graph are kept; only cover and tour are redone.
@@ -51,6 +52,8 @@ from sim.scenario.exam.views import (
 )
 from sim.scenario.maneuvers import _slerp
 
+#: Times a view that no leg reaches is retried from later views of the tour.
+MAX_RETRIES = 2
 #: A reached heading this far from the wished one makes the pose a replacement [rad].
 REPLACE_ANGLE_RAD = math.radians(8.0)
 
@@ -318,16 +321,27 @@ class ExamPlanner:
         times, positions, headings = [0.0], [start.position_m], [start.heading]
         view_times, view_ids, in_order = [], [], []
         here, q, w_min = 0, start.q_rad, math.inf
-        for j in order[1:]:
+        # Views no leg reached from where the tour was are retried from later views (the
+        # arm's configuration there differs); each is dropped after MAX_RETRIES.
+        queue = list(order[1:])
+        tries: Counter = Counter()
+        while queue:
+            j = queue.pop(0)
             path = self.graph.path(
                 pts[here].position_m, pts[j].position_m, pred[here], node[here], node[j]
             )
+            leg = None
             if path is None:
                 refusals["no_path"] += 1
-                continue
-            leg = self._gated_leg(q, path, pts[here].heading, pts[j].heading, times[-1], refusals)
+            else:
+                leg = self._gated_leg(q, path, pts[here].heading, pts[j].heading, times[-1],
+                                      refusals)  # fmt: skip
             if leg is None:
-                refusals["leg_refused"] += 1
+                tries[j] += 1
+                if tries[j] <= MAX_RETRIES and queue:
+                    queue.insert(min(len(queue), 2), j)  # after the next view or two
+                else:
+                    refusals["view_dropped"] += 1
                 continue
             t_k, p_k, h_k, q, w_leg = leg
             w_min = min(w_min, w_leg)

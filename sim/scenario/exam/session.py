@@ -73,6 +73,8 @@ class ExamSettings:
         total_goal: The exam is done when this fraction of the mucosa is seen ...
         landmark_goal: ... and each landmark reaches this fraction.
         max_replans: Re-plans of unseen faces after a tour ends (pauses do not count).
+        check_tours: Re-judge every tour with the simulation's gate before it plays
+            (:meth:`ExamSession.check_tour`); a tour with a refused sample is not played.
     """
 
     coverage_hz: float = 12.5
@@ -81,6 +83,7 @@ class ExamSettings:
     total_goal: float = 0.985
     landmark_goal: float = 0.97
     max_replans: int = 3
+    check_tours: bool = True
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.coverage_hz <= 100.0:
@@ -108,6 +111,7 @@ class ExamSession:
         self.plan: ExamPlan | None = None
         self.plans: list[ExamPlan] = []
         self.replans_unseen = 0
+        self.gate_refusals = 0
         self._next_coverage_s = -math.inf
         self._off_since: float | None = None
         self.paused_why: str | None = None
@@ -190,11 +194,40 @@ class ExamSession:
         if len(plan.views) == 0:
             self._finish(sim)
             return plan
+        if self.settings.check_tours:
+            refused = self.check_tour(sim, plan.tour)
+            self.gate_refusals += refused
+            if refused:  # not played: the exam ends where it is (never seen in the tests)
+                self._finish(sim)
+                return plan
         sim.start_preset(plan.tour)
         self.phase = ExamPhase.TOURING
         self.paused_why = None
         self._off_since = None
         return plan
+
+    def check_tour(self, sim, tour, step_s: float = 0.5) -> int:
+        """Samples of ``tour`` (every ≤ ``step_s``) the gate refuses, judged as the backend
+        judges a preset's reference: by continuation from the arm's present configuration,
+        with the simulation's own gate limits (the planner keeps a margin above them)."""
+        from sim.gate import gate_target
+        from sim.scenario.exam.gating import QuickMagnetCheck
+
+        limits = sim.config.gate
+        if limits.workspace is not None:
+            from dataclasses import replace
+
+            limits = replace(limits, workspace=QuickMagnetCheck(limits.workspace))
+        q, refused = sim.q_rad.copy(), 0
+        for t in tour.sample_times(step_s):
+            ref = tour.reference(float(t))
+            d = gate_target(sim.arm, sim.params, limits, q, ref.position_m, ref.position_m,
+                            ref.heading)  # fmt: skip
+            if not d.accepted:
+                refused += 1
+            elif d.q_predicted_rad is not None:
+                q = d.q_predicted_rad
+        return refused
 
     def progress(self) -> float:
         """0..1: the coverage relative to the goals (the least advanced of total and landmarks)."""
