@@ -33,6 +33,7 @@ from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
 from sim.errors import MagcapError
 from sim.plant.fields import FieldModel
+from sim.scene import Scene
 
 log = logging.getLogger("server")
 
@@ -60,6 +61,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream (0)")
+    sim.add_argument(
+        "--scene",
+        choices=[s.value for s in Scene],
+        default=Scene.TANK.value,
+        help="where the capsule swims: the stomach phantom or the paper's tank (tank)",
+    )
     sim.add_argument(
         "--field", choices=[m.value for m in FieldModel], help="truth field model (sim's default)"
     )
@@ -89,6 +96,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     cam = parser.add_argument_group("camera")
     cam.add_argument("--no-camera", action="store_true", help="do not start the camera process")
     cam.add_argument("--camera-hz", type=float, default=12.0, help="camera frames per second (12)")
+    cam.add_argument(
+        "--camera-scene",
+        choices=[s.value for s in Scene],
+        help="what the camera sees (default: the simulation's scene)",
+    )
     parser.add_argument("--log-level", default="INFO", help="logging level (INFO)")
     args = parser.parse_args(argv)
     if args.record and args.replay:
@@ -112,7 +124,7 @@ def _simulation(args: argparse.Namespace):
     from sim.simulation import Simulation, SimulationConfig
     from sim.warmup import warm_up
 
-    config = SimulationConfig(seed=args.seed)
+    config = SimulationConfig(seed=args.seed, scene=Scene(args.scene))
     if args.field:
         config = replace(config, field_model=FieldModel(args.field))
     sensor = {}
@@ -136,7 +148,8 @@ def start_camera(args: argparse.Namespace) -> subprocess.Popen | None:
         return None
     cmd = [sys.executable, "-m", "server.camera_node", "--parent-pid", str(os.getpid())]
     cmd += ["--rate-hz", str(args.camera_hz), "--log-level", args.log_level]
-    cmd += ["--scene", str(getattr(args, "scene", "tank"))]
+    scene = args.camera_scene or str(getattr(args, "scene", None) or "tank")
+    cmd += ["--scene", scene]
     if args.zenoh_config:
         cmd += ["--zenoh-config", args.zenoh_config]
     else:
@@ -198,12 +211,25 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # zenoh.ZError: the port is taken, a TLS file is missing...
         log.error("cannot start Zenoh: %s", error)
         return 1
-    camera = start_camera(args)
+    camera: list[subprocess.Popen | None] = [None]
+
+    def camera_when_running() -> None:
+        # After the loop's first sample: the child's start-up (imports, the mesh, Embree) then
+        # does not compete with the backend's own.
+        while not stop.is_set() and backend.loop.stats.published == 0:
+            stop.wait(0.05)
+        if not stop.is_set():
+            camera[0] = start_camera(args)
+
+    starter = threading.Thread(target=camera_when_running, name="camera-start", daemon=True)
+    starter.start()
     try:
         if not stop.is_set():
             backend.run()
     finally:
-        stop_camera(camera)
+        stop.set()
+        starter.join(timeout=2.0)
+        stop_camera(camera[0])
         backend.close()
     return 0
 

@@ -7,6 +7,7 @@ test starts and passes by address), all on 127.0.0.1.
 from __future__ import annotations
 
 import io
+import math
 import os
 import socket
 import sys
@@ -16,14 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from sim.errors import OutOfRangeError
-from sim.experiments.executor import (
-    ExecutorConfig,
-    ExecutorError,
-    ExecutorKind,
-    ProgressBar,
-    run_all,
-)
+from sim.errors import InvalidInputError, OutOfRangeError
+from sim.experiments.executor import ExecutorConfig, ExecutorError, ExecutorKind, run_all
 from tests.dask_harness import loopback_cluster, worker_pids
 
 
@@ -37,6 +32,14 @@ def square(job: Job) -> int:
     if job.n == 3:
         raise ValueError(f"bad job {job.n}")
     time.sleep(0.05)
+    return job.n * job.n
+
+
+def crash_or_square(job: Job) -> int:
+    """Job 99 ends its worker process outright (as a segfault would): no exception to catch."""
+    if job.n == 99:
+        os._exit(3)
+    time.sleep(0.3)
     return job.n * job.n
 
 
@@ -150,6 +153,35 @@ def test_workers_run_one_thread_and_set_up_once(kind: str, cluster) -> None:
     assert {k: os.environ.get(k) for k in before} == before  # this process's own left as it was
 
 
+def test_a_run_that_kills_its_dask_worker_is_reported_with_its_spec() -> None:
+    import dask
+
+    # Fail a run at its first dead worker (default: after 4 deaths). A run the scheduler had
+    # already queued on that worker counts the death too, so it may fail alongside.
+    jobs = [Job(0), Job(99), Job(1), Job(2), Job(4)]
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 0}),
+        loopback_cluster(2) as c,
+    ):
+        config = ExecutorConfig(ExecutorKind.DASK, address=c.scheduler_address)
+        outcomes = run_all(crash_or_square, jobs, config, stream=io.StringIO())
+    assert [o.spec for o in outcomes] == jobs
+    assert not outcomes[1].ok and math.isnan(outcomes[1].wall_s)
+    assert {o.failure.error_type for o in outcomes if not o.ok} == {"KilledWorker"}
+    assert sum(o.ok for o in outcomes) >= 2  # the surviving worker's runs
+    assert all(o.value == o.spec.n**2 for o in outcomes if o.ok)
+
+
+def test_a_run_that_kills_its_local_worker_loses_only_unfinished_runs() -> None:
+    jobs = [Job(0), Job(1), Job(99), Job(2)]
+    stream = io.StringIO()
+    outcomes = run_all(crash_or_square, jobs, ExecutorConfig(workers=2), stream=stream)
+    assert [o.spec for o in outcomes] == jobs  # every run has its outcome, none raised
+    assert not outcomes[2].ok and "worker process lost" in outcomes[2].failure.message
+    assert all(o.value == o.spec.n**2 for o in outcomes if o.ok)
+    assert "run 2 failed: Job(n=99)" in stream.getvalue()
+
+
 def test_own_cluster_listens_on_loopback_only() -> None:
     stream = ListenRecorder()  # this process hosts the scheduler and the nannies
     outcomes = run_all(probe, [Job(0), Job(1)], _config("dask-own", None), stream=stream)
@@ -174,6 +206,9 @@ def test_no_scheduler_at_the_address_is_a_typed_error() -> None:
         ({"workers": 513}, "workers"),
         ({"address": "tcp://127.0.0.1:8786"}, "address"),  # an address needs dask
         ({"kind": "dask", "connect_timeout_s": 0.0}, "connect_timeout_s"),
+        ({"kind": "dask", "address": "127.0.0.1"}, "address"),  # no port
+        ({"kind": "dask", "address": "tcp://127.0.0.1:port"}, "address"),
+        ({"kind": "dask", "address": "ray://127.0.0.1:10001"}, "address"),  # not Dask's
     ],
 )
 def test_config_refuses_bad_values(kwargs: dict, argument: str) -> None:
@@ -182,15 +217,13 @@ def test_config_refuses_bad_values(kwargs: dict, argument: str) -> None:
     assert err.value.argument == argument
 
 
-def test_progress_bar_counts_to_100_percent() -> None:
-    stream = io.StringIO()
-    bar = ProgressBar(4, total_cost=10.0, stream=stream)
-    for cost in (7.0, 1.0, 1.0, 1.0):
-        bar.advance(cost)
-    lines = stream.getvalue().splitlines()
-    assert len(lines) == 4  # not a terminal: one line per update
-    assert "1/4 runs" in lines[0] and "25.0%" in lines[0]
-    assert "4/4 runs" in lines[-1] and "100.0%" in lines[-1] and "left 0:00" in lines[-1]
+def test_a_function_workers_cannot_find_by_name_is_refused() -> None:
+    with pytest.raises(InvalidInputError) as err:
+        run_all(lambda job: job.n, [Job(0)], ExecutorConfig(workers=2), stream=io.StringIO())
+    assert err.value.argument == "fn"
+    with pytest.raises(InvalidInputError) as err:
+        run_all(square, [Job(0)], worker_setup=lambda: None, stream=io.StringIO())
+    assert err.value.argument == "worker_setup"
 
 
 def _write_package(root: Path, answer: int) -> None:

@@ -12,9 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from sim.anatomy import LANDMARKS, StomachMesh, default_stomach
 from sim.camera.scene import MucosaScene
 from sim.errors import InvalidInputError
 from sim.params import Params
+from sim.scene import Scene
 
 #: Largest edge of the tank's triangles [m].
 TANK_EDGE_M = 0.005
@@ -44,18 +46,30 @@ def tank_mesh(params: Params) -> SceneMesh:
     return SceneMesh(box, np.full(len(box.faces), -1, dtype=np.int32), ())
 
 
-def scene_mesh(name: str, params: Params) -> SceneMesh:
-    """The geometry of the scene ``name`` (``tank`` or ``stomach``).
+def stomach_mesh(stomach: StomachMesh | None = None) -> SceneMesh:
+    """A phantom of :mod:`sim.anatomy` (the shipped one by default) with its landmark labels."""
+    stomach = default_stomach() if stomach is None else stomach
+    return SceneMesh(
+        stomach.trimesh(),
+        np.asarray(stomach.face_landmarks, dtype=np.int32),
+        tuple(str(landmark) for landmark in LANDMARKS),
+    )
+
+
+def scene_mesh(name: Scene | str, params: Params) -> SceneMesh:
+    """The geometry of the scene ``name`` (:class:`sim.scene.Scene`).
 
     Raises:
         InvalidInputError: an unknown scene name.
     """
-    if name == "tank":
-        return tank_mesh(params)
-    raise InvalidInputError("scene", name, "'tank' or 'stomach'")
+    try:
+        scene = Scene(name)
+    except ValueError:
+        raise InvalidInputError("scene", name, f"one of {[s.value for s in Scene]}") from None
+    return tank_mesh(params) if scene is Scene.TANK else stomach_mesh()
 
 
-def camera_scene(name: str, params: Params) -> MucosaScene:
+def camera_scene(name: Scene | str, params: Params) -> MucosaScene:
     """The ray-casting scene of ``name`` (see :func:`scene_mesh`)."""
     geometry = scene_mesh(name, params)
     return MucosaScene(geometry.mesh, geometry.face_landmarks, geometry.landmarks)

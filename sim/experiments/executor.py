@@ -17,8 +17,9 @@ The contract (what a sweep, e.g. the robustness ``sweep`` or ``exam-sweep``, pro
 - Returned: :func:`run_all` returns one :class:`Outcome` per spec, **in the order of** ``specs``,
   whatever order the runs finished in; an outcome carries the spec, the value or a
   :class:`RunFailure` (error type, message, the worker's traceback), the run's wall time and
-  the worker it ran on. Progress (runs done, elapsed, time left) and one line per failed run
-  (with its spec) go to ``stream`` (``sys.stderr`` at call time by default).
+  the worker it ran on; :meth:`Outcome.row` makes it a results-table row. Progress (runs done,
+  elapsed, time left) and one line per failed run (with its spec) go to ``stream``
+  (``sys.stderr`` at call time by default).
 
 Executors (:class:`ExecutorKind`): ``local`` runs on ``workers`` spawned processes of this
 machine (``workers=1``: in the calling process, handy for a debugger); ``dask`` runs on Dask
@@ -52,11 +53,12 @@ A new sweep needs no executor code of its own::
         outcomes = run_all(run_exam, specs, config, cost=cost_of, worker_setup=warm_up)
     except ExecutorError as exc:  # no scheduler, workers without this code
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
-    rows = [row_of(o) for o in outcomes]  # o.spec, o.value or o.failure, o.worker
+    rows = [o.row(METRIC_COLUMNS) for o in outcomes]  # spec fields, metrics or NaN, error
 
 A worker process that dies during a run (a crash, not an exception) is handled by each
 executor's own means: Dask reschedules the run on another worker and reports it failed
-(``KilledWorker``) once it has killed ``distributed.scheduler.allowed-failures`` + 1 workers; a
+(``KilledWorker``) once it has killed ``distributed.scheduler.allowed-failures`` + 1 workers (a
+run queued on a dying worker counts that death too); a
 local pool cannot tell which run killed it, so every run not yet finished in it is reported
 failed ("worker process lost"), the finished ones kept.
 """
@@ -65,10 +67,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import hashlib
 import math
 import multiprocessing
 import os
+import pickle
 import socket
 import sys
 import threading
@@ -76,12 +80,14 @@ import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Any, Generic, TextIO, TypeVar
 
-from sim.errors import MagcapError, OutOfRangeError
+from sim.errors import InvalidInputError, MagcapError, OutOfRangeError
+from sim.experiments.progress import ProgressBar
 
 S = TypeVar("S")
 
@@ -142,8 +148,22 @@ class ExecutorConfig:
             raise OutOfRangeError("workers", self.workers, f"an integer in [1, {MAX_WORKERS}]")
         if self.address is not None and self.kind is not ExecutorKind.DASK:
             raise OutOfRangeError("address", self.address, "no address with --executor local")
+        if self.address is not None:
+            _check_address(self.address)
         if not self.connect_timeout_s > 0:
             raise OutOfRangeError("connect_timeout_s", self.connect_timeout_s, "> 0 s")
+
+
+def _check_address(address: str) -> None:
+    """A scheduler address Dask can parse: ``[scheme://]host:port`` with a known scheme."""
+    from distributed.comm import get_address_host_port, parse_address
+    from distributed.comm.registry import get_backend
+
+    try:
+        get_backend(parse_address(address)[0])
+        get_address_host_port(address)
+    except ValueError as exc:
+        raise OutOfRangeError("address", address, f"a scheduler address ({exc})") from exc
 
 
 @dataclass(frozen=True)
@@ -184,60 +204,22 @@ class Outcome(Generic[S]):
     def ok(self) -> bool:
         return self.failure is None
 
+    def row(self, columns: Sequence[str]) -> dict[str, Any]:
+        """A results-table row: the spec's fields, ``columns`` of the value, error and worker.
 
-class ProgressBar:
-    """A one-line bar on ``stream``: runs done of total, percent, elapsed and time left.
-
-    On a terminal the line is redrawn in place; otherwise (a log, a pipe) each update is a
-    new line. The time left is the elapsed time scaled by the remaining share of the work,
-    weighted by each run's expected cost.
-    """
-
-    def __init__(
-        self, total: int, total_cost: float, stream: TextIO | None = None, width=28, unit="runs"
-    ):
-        self.total, self.total_cost = total, max(total_cost, 1e-9)
-        self.stream, self.width, self.unit = stream or sys.stderr, width, unit
-        self.done, self.done_cost = 0, 0.0
-        self.start = time.perf_counter()
-        self._tty = bool(getattr(stream, "isatty", lambda: False)())
-
-    def advance(self, cost: float = 1.0) -> None:
-        self.done += 1
-        self.done_cost += cost
-        self.draw()
-
-    def line(self) -> str:
-        frac = self.done / self.total if self.total else 1.0
-        elapsed = time.perf_counter() - self.start
-        work = min(1.0, self.done_cost / self.total_cost)
-        left = elapsed * (1.0 - work) / work if work > 0 else math.nan
-        filled = int(round(frac * self.width))
-        bar = "#" * filled + "." * (self.width - filled)
-        return (
-            f"[{bar}] {self.done}/{self.total} {self.unit} {100 * frac:5.1f}% "
-            f"elapsed {_clock(elapsed)} left {_clock(left)}"
-        )
-
-    def draw(self) -> None:
-        end = "\n" if (not self._tty or self.done == self.total) else ""
-        self.stream.write(("\r" if self._tty else "") + self.line() + end)
-        self.stream.flush()
-
-    def note(self, text: str) -> None:
-        """A line above the bar (e.g. a failed run), then the bar again."""
-        self.stream.write(("\r\x1b[K" if self._tty else "") + text + "\n")
-        if self._tty:
-            self.draw()
-        self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "--:--"
-    m, s = divmod(int(round(seconds)), 60)
-    h, m = divmod(m, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+        The spec must be a dataclass and the value a mapping holding ``columns``; a failed run
+        gets NaN in every column, its error (``"Type: message"``) and its traceback.
+        """
+        row: dict[str, Any] = dataclasses.asdict(self.spec)
+        if self.failure is None:
+            row.update({c: self.value[c] for c in columns})
+            row["error"] = ""
+        else:
+            row.update({c: math.nan for c in columns})
+            row["error"] = str(self.failure)
+            row["traceback"] = self.failure.traceback
+        row["worker"] = self.worker
+        return row
 
 
 # ---------------------------------------------------------------------------------------------
@@ -367,8 +349,10 @@ def _run_local(fn, specs, order, setup, workers: int, report) -> None:
             i = futures[fut]
             try:
                 report(i, fut.result())
-            except Exception as exc:  # the worker process died (BrokenProcessPool) or pickling
+            except BrokenProcessPool as exc:  # a worker process died: the pool is gone
                 report(i, _lost(i, specs[i], "worker process lost", exc))
+            except Exception as exc:  # the spec or the returned value could not be pickled
+                report(i, _lost(i, specs[i], "could not pass to or from the worker", exc))
 
 
 def _run_dask(fn, specs, order, setup, config: ExecutorConfig, report) -> None:
@@ -397,7 +381,7 @@ def _run_dask(fn, specs, order, setup, config: ExecutorConfig, report) -> None:
             client = stack.enter_context(
                 Client(target, timeout=config.connect_timeout_s, set_as_default=False)
             )
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError) as exc:  # refused, timed out
             raise ExecutorError(config.kind, config.address, f"no scheduler: {exc}") from exc
         _check_workers(client, config, fn)
         futures = {
@@ -438,6 +422,14 @@ def _check_workers(client, config: ExecutorConfig, fn: Callable) -> None:
         )
 
 
+def _check_picklable(name: str, fn: Callable) -> None:
+    """Workers find ``fn`` by its module and name: a lambda or a local function cannot go."""
+    try:
+        pickle.dumps(fn)
+    except (pickle.PicklingError, AttributeError, TypeError) as exc:
+        raise InvalidInputError(name, fn, "a module-level function (picklable by name)") from exc
+
+
 def run_all(
     fn: Callable[[S], Any],
     specs: Sequence[S],
@@ -456,6 +448,11 @@ def run_all(
     """
     config = config or ExecutorConfig()
     specs = list(specs)
+    _check_picklable("fn", fn)
+    if worker_setup is not None:
+        _check_picklable("worker_setup", worker_setup)
+    if not specs:
+        return []
     costs = [float(cost(s)) if cost else 1.0 for s in specs]
     order = sorted(range(len(specs)), key=lambda i: -costs[i])  # stable: ties keep their order
     outcomes: list[Outcome | None] = [None] * len(specs)
@@ -471,8 +468,6 @@ def run_all(
             bar.note(f"run {i} failed: {specs[i]!r}: {done.failure}")
         bar.advance(costs[i])
 
-    if not specs:
-        return []
     if config.kind is ExecutorKind.DASK:
         _run_dask(fn, specs, order, worker_setup, config, report)
     elif config.workers == 1:
