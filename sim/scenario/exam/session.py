@@ -110,6 +110,7 @@ class ExamSession:
         self.reason: ReplanReason | None = None
         self.plan: ExamPlan | None = None
         self.plans: list[ExamPlan] = []
+        self.replan_reasons: list[ReplanReason | None] = []
         self.replans_unseen = 0
         self.gate_refusals = 0
         self._next_coverage_s = -math.inf
@@ -122,6 +123,7 @@ class ExamSession:
         """A new exam: coverage cleared, a plan wanted."""
         self.coverage.reset()
         self.plans.clear()
+        self.replan_reasons.clear()
         self.replans_unseen = 0
         self._request(ReplanReason.START)
 
@@ -191,6 +193,7 @@ class ExamSession:
         )  # fmt: skip
         self.plan = plan
         self.plans.append(plan)
+        self.replan_reasons.append(self.reason)
         if len(plan.views) == 0:
             self._finish(sim)
             return plan
