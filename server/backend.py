@@ -76,6 +76,7 @@ class Backend:
             publish_events=self._publish_events,
             before_tick=self.handler.before_tick,  # held jogs repeat, finished presets stop
             lease_holder=lambda: self.lease.holder,
+            exam_status=self.handler.exam.status,
         )
         self._stop = threading.Event()
         self.session = zenoh.open(config)
@@ -92,6 +93,7 @@ class Backend:
         """Warm up, declare the queryable and the token, then run the loop until stopped."""
         self.presets.warm_up_in_background()
         self._warm_up()
+        self.handler.exam.warm_up_in_background()  # after the kernels: it competes for the GIL
         liveliness = self.session.liveliness()
         self._declared = [
             liveliness.declare_subscriber(

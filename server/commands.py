@@ -39,6 +39,7 @@ import numpy as np
 
 from server import protocol as proto
 from server.deadman import DeadMan
+from server.exam_driver import ExamDriver, ExamUnavailableError
 from server.lease import LeaseLoss, LeaseManager
 from server.preset_factory import PresetFactory, UnknownPresetError
 from server.protocol import CommandName, Event, ProtocolError, RejectCode, Reply
@@ -47,6 +48,7 @@ from server.simlock import SimLock
 from sim.errors import InvalidInputError
 from sim.gate import GateCode, GateDecision
 from sim.plant.fields import FieldModel
+from sim.scenario.maneuvers import ManeuverName
 from sim.scenario.presets import PresetState
 from sim.simulation import LocalizationStatus, Simulation
 
@@ -118,6 +120,7 @@ class CommandHandler:
         presets: PresetFactory,
         *,
         w_now: Callable[[], float | None] = lambda: None,
+        exam: ExamDriver | None = None,
     ) -> None:
         self.sim = sim
         self.lock = lock
@@ -125,6 +128,7 @@ class CommandHandler:
         self.deadman = deadman
         self.limiter = limiter
         self.presets = presets
+        self.exam = exam or ExamDriver(sim)
         self._w_now = w_now
         self._counts: Counter[str] = Counter()
         self._counts_lock = threading.Lock()
@@ -239,6 +243,8 @@ class CommandHandler:
                 # A refresh of the active hold: the loop applies it at each tick, and gates it.
                 return Reply.accept(cmd.seq, w_now=held.w_now, w_predicted=held.w_predicted)
             self.deadman.cancel()  # any other jog ends a hold in progress: a new intent
+            if self._exam_playing():  # the operator takes over: the exam's tour stops
+                self.exam.take_over()
             if bad := self._motion_blocked(cmd.seq):
                 return bad
             decision = self.sim.gate_jog(cmd.kind.value, cmd.frame.value, np.array(cmd.delta))
@@ -258,9 +264,50 @@ class CommandHandler:
             decision = self.sim.gate_target(np.array(cmd.position), np.array(cmd.heading))
         return self._from_gate(cmd.seq, decision)
 
+    def _exam_playing(self) -> bool:
+        """Whether the simulation's preset is the auto-exam's tour (call under the lock)."""
+        preset = self.sim.preset
+        return self.exam.active and (preset is None or preset.name == ManeuverName.AUTO_EXAM)
+
+    def _exam_command(self, cmd: proto.PresetCommand) -> Reply | None:
+        """The preset command when it concerns the auto-exam (under the lock), else None."""
+        action, sim = cmd.action, self.sim
+        if action is proto.PresetAction.START:
+            if cmd.name != ManeuverName.AUTO_EXAM:
+                return None
+            if bad := self._motion_blocked(cmd.seq, gated=False):
+                return bad
+            try:
+                self.exam.start()
+            except ExamUnavailableError as error:
+                return Reply.reject(cmd.seq, RejectCode.UNREACHABLE, f"auto-exam: {error}")
+            self.deadman.cancel()
+            return Reply.accept(cmd.seq)
+        if not self._exam_playing():
+            return None
+        if action is proto.PresetAction.PAUSE:
+            if not self.exam.pause():
+                return Reply.reject(cmd.seq, RejectCode.NO_PRESET, "the exam is not running")
+        elif action is proto.PresetAction.RESUME:
+            if sim.estop:
+                return Reply.reject(
+                    cmd.seq, RejectCode.ESTOP_ACTIVE, "the e-stop is engaged: send reset first"
+                )
+            if not self.exam.resume():
+                return Reply.reject(cmd.seq, RejectCode.NO_PRESET, "the exam is not paused")
+        else:  # STOP
+            self.exam.stop()
+        return Reply.accept(cmd.seq)
+
     def _preset(self, cmd: proto.PresetCommand) -> Reply:
         if bad := self._not_holder(cmd.seq, cmd.client):
             return bad
+        if cmd.name == ManeuverName.AUTO_EXAM or cmd.action is not proto.PresetAction.START:
+            with self.lock.command():
+                if bad := self._not_holder(cmd.seq, cmd.client):
+                    return bad
+                if (reply := self._exam_command(cmd)) is not None:
+                    return reply
         action = cmd.action
         maneuver = None
         if action is proto.PresetAction.START:
@@ -314,6 +361,7 @@ class CommandHandler:
                 return bad
             self.deadman.cancel()
             sim = self.sim
+            self.exam.stop()
             sim.reset()
             home = sim.setup.home_m
             decision = sim.gate_target(home, np.array(HOME_HEADING))
@@ -387,6 +435,7 @@ class CommandHandler:
         if (loss := self.lease.expire()) is not None:
             self.deadman.cancel(loss.client)
             events.append(self._lease_lost_event(loss))
+        self.exam.tick()  # the auto-exam: adopt a finished plan, watch coverage and the path
         preset = sim.preset
         if preset is not None and preset.state is PresetState.DONE:
             sim.stop_preset()

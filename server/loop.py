@@ -120,6 +120,7 @@ class ControlLoop:
         publish_events: Callable[[list[proto.Event]], None],
         before_tick: Callable[[], list[proto.Event]] = list,
         lease_holder: Callable[[], str | None] = lambda: None,
+        exam_status: Callable[[], proto.ExamStatus | None] = lambda: None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
@@ -130,6 +131,7 @@ class ControlLoop:
         self._publish_events = publish_events
         self._before_tick = before_tick
         self._lease_holder = lease_holder
+        self._exam_status = exam_status  # called under the lock, with the state's snapshot
         self._clock = clock
         self._sleep = sleep
         self.stats = LoopStats()
@@ -242,6 +244,7 @@ class ControlLoop:
                     seq=self._seq,
                     sim_speed=speed,
                     lease=self._lease_holder(),
+                    exam=self._exam_status(),
                 )
             except Exception:
                 self.stats.errors += 1

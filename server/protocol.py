@@ -50,6 +50,7 @@ from sim.errors import (
 from sim.estimation.localization import LocalizationStatus
 from sim.gate import JogFrame, JogKind
 from sim.plant.field_model import FieldModel
+from sim.scenario.exam.phase import ExamPhase
 from sim.scenario.presets import PresetState
 from sim.scene import Scene
 
@@ -537,6 +538,27 @@ class Localization(msgspec.Struct, frozen=True, kw_only=True):
     """Time since the last measurement [s]."""
 
 
+class ExamStatus(msgspec.Struct, frozen=True, kw_only=True):
+    """The auto-exam's progress (``State.exam``), while an exam exists."""
+
+    phase: ExamPhase
+    """Where the exam is: ``touring``, ``paused`` (operator, take-over, off path, localization
+    lost), ``replan`` (a plan of what is unseen is being made), ``done``."""
+    progress: float
+    """0..1: coverage relative to the exam's goals (the least advanced of total and landmarks)."""
+    total: float
+    """Seen area fraction of the mucosa, 0..1 (the exam's own count, the camera's rule)."""
+    landmarks_complete: dict[str, bool]
+    """Each landmark complete (≥ 90 % of its area seen)?"""
+    plans: int
+    """Plans made so far (the first, and re-plans after pauses, detours and unseen leftovers)."""
+    paused_why: str | None = None
+    """Why the exam is paused (``"operator"``, ``"operator took over"``, ``"off path"``,
+    ``"localization lost"``), null otherwise."""
+    gate_refusals: int = 0
+    """Tour samples the gate refused (a refused tour is never played)."""
+
+
 class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """One snapshot of the simulation, published on ``magcap/state``. World frame, SI units."""
 
@@ -590,6 +612,8 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Where the preset maneuver is."""
     preset_progress: float
     """Fraction of the preset maneuver done, 0 to 1."""
+    exam: ExamStatus | None = None
+    """The auto-exam's status while one exists (started and not stopped), else null."""
     localization: Localization
     """Localization settings and health."""
     field_model: FieldModel
@@ -934,6 +958,8 @@ __all__ = [
     "LeaseCommand",
     "Localization",
     "LocalizationStatus",
+    "ExamPhase",
+    "ExamStatus",
     "PresetAction",
     "PresetCommand",
     "PresetState",

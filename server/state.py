@@ -19,6 +19,7 @@ def build_state(
     seq: int,
     sim_speed: float,
     lease: str | None,
+    exam: proto.ExamStatus | None = None,
 ) -> proto.State:
     """The state message of ``snap`` (taken from ``sim`` under the simulation lock).
 
@@ -70,6 +71,7 @@ def build_state(
         preset=snap.preset,
         preset_state=snap.preset_state,
         preset_progress=float(snap.preset_progress),
+        exam=exam,
         localization=proto.Localization(
             rate_hz=float(cfg.sensor.rate_hz),
             noise_std_m=float(cfg.sensor.noise_std_m),

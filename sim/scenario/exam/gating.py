@@ -118,6 +118,11 @@ class PoseGate:
         self._limits = replace(limits, w_threshold=self.w_plan, workspace=workspace)
         self.calls = 0
 
+    @property
+    def operator_limits(self) -> GateLimits:
+        """The operator's gate (its threshold, no margin), with the quick magnet check."""
+        return replace(self._limits, w_threshold=self.limits.w_threshold)
+
     def check(self, q_start_rad: np.ndarray, position_m: np.ndarray, heading: np.ndarray):
         """The verdict on holding the capsule at ``position_m`` with ``heading``."""
         self.calls += 1

@@ -123,12 +123,12 @@ def exam_planner(
         _PLANNERS.clear()  # planners are large
         _PLANNERS[key] = ExamPlanner(
             lumen, ArmMagnet(sim.params), sim.params, sim.config.gate, np.array(q_home), settings,
-            view_cache=_view_cache(lumen, settings, q_home),
+            view_cache=view_cache_path(lumen, settings, q_home),
         )  # fmt: skip
     return _PLANNERS[key]
 
 
-def _view_cache(lumen: Lumen, settings: PlannerSettings, q_home: tuple) -> Path:
+def view_cache_path(lumen: Lumen, settings: PlannerSettings, q_home: tuple) -> Path:
     """Where the candidate views of ``lumen`` and ``settings`` are cached (content-keyed)."""
     mesh = lumen.scene.mesh
     h = hashlib.sha256()

@@ -29,6 +29,7 @@ import numpy as np
 from sim.camera import LANDMARK_COMPLETE_FRACTION, Coverage
 from sim.errors import OutOfRangeError
 from sim.estimation.localization import LocalizationStatus
+from sim.scenario.exam.phase import ExamPhase
 from sim.scenario.exam.planner import ExamPlan, ExamPlanner
 from sim.scenario.exam.views import ViewComputer
 from sim.scenario.presets import PresetState
@@ -36,21 +37,6 @@ from sim.scenario.presets import PresetState
 #: Why the session paused a tour by itself (the operator's pauses carry their own words).
 LOCALIZATION_LOST = "localization lost"
 OFF_PATH = "off path"
-
-
-class ExamPhase(StrEnum):
-    """Where the exam is."""
-
-    IDLE = "idle"
-    """Not started."""
-    TOURING = "touring"
-    """A tour is playing."""
-    PAUSED = "paused"
-    """The tour is held (operator, take-over, off path or localization lost)."""
-    REPLAN = "replan"
-    """A new plan is wanted (after a pause, a detour, or a tour that left faces unseen)."""
-    DONE = "done"
-    """The goals are met, or nothing more can be planned."""
 
 
 class ReplanReason(StrEnum):
@@ -73,7 +59,7 @@ class ExamSettings:
         total_goal: The exam is done when this fraction of the mucosa is seen ...
         landmark_goal: ... and each landmark reaches this fraction.
         max_replans: Re-plans of unseen faces after a tour ends (pauses do not count).
-        check_tours: Re-judge every tour with the simulation's gate before it plays
+        check_tours: Re-judge every tour with the operator's gate limits before it plays
             (:meth:`ExamSession.check_tour`); a tour with a refused sample is not played.
     """
 
@@ -183,49 +169,55 @@ class ExamSession:
         return self.phase
 
     def replan(self, sim) -> ExamPlan | None:
-        """Plan what is unseen from the loop's present state and start it as the preset."""
+        """Plan what is unseen from the loop's present state and start it as the preset
+        (:meth:`propose` then :meth:`adopt`, inline)."""
         if self.phase is not ExamPhase.REPLAN:
             return None
         snap = sim.snapshot()
-        plan = self.planner.plan(
-            snap.q_rad, snap.capsule_position_estimate_m, snap.capsule_heading_estimate,
-            seen=self.coverage.seen,
-        )  # fmt: skip
+        plan, refused = self.propose(
+            snap.q_rad, snap.capsule_position_estimate_m, snap.capsule_heading_estimate
+        )
+        self.adopt(sim, plan, refused)
+        return plan
+
+    def propose(
+        self, q_rad: np.ndarray, position_m: np.ndarray, heading: np.ndarray
+    ) -> tuple[ExamPlan, int]:
+        """A plan of what is unseen from this configuration and capsule pose, and how many of
+        its tour's samples the gate refuses (:meth:`check_tour`). Uses the planner's own arm
+        model only: it may run off the simulation's lock (the backend does so)."""
+        plan = self.planner.plan(q_rad, position_m, heading, seen=self.coverage.seen)
+        refused = self.check_tour(q_rad, plan.tour) if self.settings.check_tours else 0
+        return plan, refused
+
+    def adopt(self, sim, plan: ExamPlan, refused: int = 0) -> None:
+        """Play ``plan`` as the simulation's preset (or end the exam if it has nothing left or
+        a sample the gate refuses: such a tour is never played)."""
         self.plan = plan
         self.plans.append(plan)
         self.replan_reasons.append(self.reason)
-        if len(plan.views) == 0:
+        self.gate_refusals += refused
+        if len(plan.views) == 0 or refused:
             self._finish(sim)
-            return plan
-        if self.settings.check_tours:
-            refused = self.check_tour(sim, plan.tour)
-            self.gate_refusals += refused
-            if refused:  # not played: the exam ends where it is (never seen in the tests)
-                self._finish(sim)
-                return plan
+            return
         sim.start_preset(plan.tour)
         self.phase = ExamPhase.TOURING
         self.paused_why = None
         self._off_since = None
-        return plan
 
-    def check_tour(self, sim, tour, step_s: float = 0.5) -> int:
+    def check_tour(self, q_rad: np.ndarray, tour, step_s: float = 0.5) -> int:
         """Samples of ``tour`` (every ≤ ``step_s``) the gate refuses, judged as the backend
-        judges a preset's reference: by continuation from the arm's present configuration,
-        with the simulation's own gate limits (the planner keeps a margin above them)."""
+        judges a preset's reference: by continuation from ``q_rad`` (the arm's configuration),
+        with the operator's gate limits (the planner plans with a margin above them)."""
         from sim.gate import gate_target
-        from sim.scenario.exam.gating import QuickMagnetCheck
 
-        limits = sim.config.gate
-        if limits.workspace is not None:
-            from dataclasses import replace
-
-            limits = replace(limits, workspace=QuickMagnetCheck(limits.workspace))
-        q, refused = sim.q_rad.copy(), 0
+        gate = self.planner.gate
+        limits = gate.operator_limits
+        q, refused = np.asarray(q_rad, dtype=float).copy(), 0
         for t in tour.sample_times(step_s):
             ref = tour.reference(float(t))
-            d = gate_target(sim.arm, sim.params, limits, q, ref.position_m, ref.position_m,
-                            ref.heading)  # fmt: skip
+            d = gate_target(gate.arm, gate.params, limits, q, ref.position_m, ref.position_m,
+                            ref.heading, weights=gate.weights)  # fmt: skip
             if not d.accepted:
                 refused += 1
             elif d.q_predicted_rad is not None:
