@@ -128,13 +128,15 @@ def exam_planner(
     return _PLANNERS[key]
 
 
-def view_cache_path(lumen: Lumen, settings: PlannerSettings, q_home: tuple) -> Path:
-    """Where the candidate views of ``lumen`` and ``settings`` are cached (content-keyed)."""
+def view_cache_path(lumen: Lumen, settings: PlannerSettings, q_home: tuple = ()) -> Path:
+    """Where the candidate views of ``lumen`` are cached, keyed by the mesh's content and the
+    settings the views depend on (view grid, headings, margin; ``q_home`` does not matter)."""
     mesh = lumen.scene.mesh
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    h.update(repr((settings, lumen.capsule, q_home, VIEWS_FORMAT)).encode())
+    geometry = (settings.view_spacing_m, settings.n_headings, settings.margin_m)
+    h.update(repr((geometry, lumen.capsule, VIEWS_FORMAT)).encode())
     where = cache_dir()
     where.mkdir(parents=True, exist_ok=True)
     return where / f"views-{h.hexdigest()[:20]}.npz"

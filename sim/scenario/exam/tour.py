@@ -38,12 +38,16 @@ class TourTiming:
 
     Attributes:
         speed_m_s: Path speed [m/s], (0, 0.05].
-        turn_rad_s: Largest heading rate [rad/s], (0, π].
+        turn_rad_s: Largest heading rate [rad/s], (0, π]. 12°/s: the controller turns the
+            heading in the force rows' null space, damped; at 25°/s it lagged, gave heading up,
+            and its transient passed configurations whose realized w fell to a fifth of the
+            gate's prediction for the reference (the default stomach, 0.5 mm noise; at 12°/s
+            the realized w stayed above twice the threshold).
         dwell_s: Time held at each view [s], ≥ 0.
     """
 
     speed_m_s: float = 0.008
-    turn_rad_s: float = math.radians(25.0)
+    turn_rad_s: float = math.radians(12.0)
     dwell_s: float = 0.6
 
     def __post_init__(self) -> None:
