@@ -139,16 +139,14 @@ def summary(rows: list[dict], wall_s: float, workers: str) -> dict:
         "time_to_95_s_worst": float(np.max(reached)) if reached else math.nan,
         "runs_reaching_95": len(reached),
         "exam_seconds_mean": float(np.mean([r["exam_seconds"] for r in ok])) if ok else math.nan,
-        "w_min": float(min((r["w_min"] for r in ok), default=math.nan)),
+        "w_min": float(np.nanmin([r["w_min"] for r in ok])) if ok else math.nan,
         "runs_below_threshold": sum(r["w_below_threshold_s"] > 0 for r in ok),
         "w_below_threshold_s_total": float(sum(r["w_below_threshold_s"] for r in ok)),
         "gate_refusals": int(sum(r["gate_refusals"] for r in ok)),
         "runs_left_lumen": sum(bool(r["left_lumen"]) for r in ok),
         "wall_contacts": int(sum(r["wall_contacts"] for r in ok)),
         "wall_seconds": float(sum(r["wall_seconds"] for r in ok)),
-        "position_error_mm_mean": float(np.mean([r["position_error_mm_mean"] for r in ok]))
-        if ok
-        else math.nan,
+        "position_error_mm_mean": _stats([r["position_error_mm_mean"] for r in ok])[0],
         "sweep_wall_s": wall_s,
         "sim_exam_seconds": sim_s,
         "sweep_realtime_factor": sim_s / wall_s if wall_s > 0 else math.nan,

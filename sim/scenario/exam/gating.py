@@ -9,6 +9,12 @@ the gate draws for the operator, so noise and the truth field's mismatch stay on
 Where the gate's prediction gives up heading (near a wrist singularity the force rows leave no
 room for it), the heading reached is reported: the planner then scores the pose the arm will
 actually take, not the one it wished for.
+
+The plan also keeps the wrist :data:`WRIST_MARGIN_RAD` away from its singularity (q5 → 0 or π):
+there the controller gives heading up, the noise shakes the wrist, and the realized w fell to
+a fifth of the prediction for the reference (seen on stomach variants with a plan margin of
+2× the threshold); the operator's gate has no such rule (the paper's point: force control is
+kept there), the planner only prefers to stay clear of it.
 """
 
 from __future__ import annotations
@@ -29,6 +35,10 @@ from sim.params import Params
 MARGIN = "w_margin"
 #: Code of a magnet pose inside the body envelope.
 ENVELOPE = "body_envelope"
+#: Code of a holding configuration with the wrist near its singularity (q5 near 0 or π).
+WRIST = "wrist_singular"
+#: The plan keeps the wrist-2 angle this far from 0 and π [rad] (see :class:`PoseGate`).
+WRIST_MARGIN_RAD = math.radians(15.0)
 
 
 @dataclass(frozen=True)
@@ -141,6 +151,9 @@ class PoseGate:
             why = f"w {d.w_predicted:.2f} below the plan's {self.w_plan:.2f}"
             return PoseVerdict(False, MARGIN, why, q, d.w_predicted, reached, magnet.position_m)
         magnet_m = magnet.position_m
+        if abs(math.sin(float(q[4]))) < math.sin(WRIST_MARGIN_RAD):
+            why = f"wrist-2 at {math.degrees(float(q[4])):.0f}°, within 15° of its singularity"
+            return PoseVerdict(False, WRIST, why, q, d.w_predicted, reached, magnet_m)
         if self.magnet_clear is not None:
             why = self.magnet_clear(magnet_m)
             if why is not None:

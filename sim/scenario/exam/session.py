@@ -21,7 +21,7 @@ loop plays like the paper's maneuvers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -37,6 +37,10 @@ from sim.scenario.presets import PresetState
 #: Why the session paused a tour by itself (the operator's pauses carry their own words).
 LOCALIZATION_LOST = "localization lost"
 OFF_PATH = "off path"
+
+
+#: Time between the samples at which a tour is re-judged before it plays [s].
+TOUR_CHECK_STEP_S = 0.5
 
 
 class ReplanReason(StrEnum):
@@ -60,7 +64,7 @@ class ExamSettings:
         landmark_goal: ... and each landmark reaches this fraction.
         max_replans: Re-plans of unseen faces after a tour ends (pauses do not count).
         check_tours: Re-judge every tour with the operator's gate limits before it plays
-            (:meth:`ExamSession.check_tour`); a tour with a refused sample is not played.
+            (:meth:`ExamSession.check_tour`); a tour plays only up to its first refused sample.
     """
 
     coverage_hz: float = 12.5
@@ -187,17 +191,26 @@ class ExamSession:
         its tour's samples the gate refuses (:meth:`check_tour`). Uses the planner's own arm
         model only: it may run off the simulation's lock (the backend does so)."""
         plan = self.planner.plan(q_rad, position_m, heading, seen=self.coverage.seen)
-        refused = self.check_tour(q_rad, plan.tour) if self.settings.check_tours else 0
+        if not self.settings.check_tours:
+            return plan, 0
+        refused, first = self.check_tour(q_rad, plan.tour)
+        if refused:  # play the tour up to the sample before the first refused one
+            cut = plan.tour.until(max(0.0, first - TOUR_CHECK_STEP_S))
+            plan = replace(plan, tour=cut, views=plan.views[: len(cut.view_ids)])
         return plan, refused
 
     def adopt(self, sim, plan: ExamPlan, refused: int = 0) -> None:
-        """Play ``plan`` as the simulation's preset (or end the exam if it has nothing left or
-        a sample the gate refuses: such a tour is never played)."""
+        """Play ``plan`` as the simulation's preset, or end the exam if it has nothing left.
+        ``refused``: samples the gate refused in the tour as planned (:meth:`propose` cut it
+        before the first: what the gate refuses is never played); such cuts count against
+        :attr:`ExamSettings.max_replans`."""
         self.plan = plan
         self.plans.append(plan)
         self.replan_reasons.append(self.reason)
         self.gate_refusals += refused
-        if len(plan.views) == 0 or refused:
+        if refused:
+            self.replans_unseen += 1
+        if len(plan.views) == 0 or plan.tour.duration_s < 1.0:
             self._finish(sim)
             return
         sim.start_preset(plan.tour)
@@ -205,24 +218,28 @@ class ExamSession:
         self.paused_why = None
         self._off_since = None
 
-    def check_tour(self, q_rad: np.ndarray, tour, step_s: float = 0.5) -> int:
-        """Samples of ``tour`` (every ≤ ``step_s``) the gate refuses, judged as the backend
-        judges a preset's reference: by continuation from ``q_rad`` (the arm's configuration),
-        with the operator's gate limits (the planner plans with a margin above them)."""
+    def check_tour(
+        self, q_rad: np.ndarray, tour, step_s: float = TOUR_CHECK_STEP_S
+    ) -> tuple[int, float]:
+        """Samples of ``tour`` (every ≤ ``step_s``) the gate refuses, and the time of the
+        first (inf if none), judged as the backend judges a preset's reference: by
+        continuation from ``q_rad`` (the arm's configuration), with the operator's gate
+        limits (the planner plans with a margin above them)."""
         from sim.gate import gate_target
 
         gate = self.planner.gate
         limits = gate.operator_limits
-        q, refused = np.asarray(q_rad, dtype=float).copy(), 0
+        q, refused, first = np.asarray(q_rad, dtype=float).copy(), 0, math.inf
         for t in tour.sample_times(step_s):
             ref = tour.reference(float(t))
             d = gate_target(gate.arm, gate.params, limits, q, ref.position_m, ref.position_m,
                             ref.heading, weights=gate.weights)  # fmt: skip
             if not d.accepted:
                 refused += 1
+                first = min(first, float(t))
             elif d.q_predicted_rad is not None:
                 q = d.q_predicted_rad
-        return refused
+        return refused, first
 
     def progress(self) -> float:
         """0..1: the coverage relative to the goals (the least advanced of total and landmarks)."""

@@ -191,6 +191,23 @@ class ExamTour:
         pos = self.positions_m[k] + s * (self.positions_m[k + 1] - self.positions_m[k])
         return Reference(pos, _slerp(self.headings[k], self.headings[k + 1], s))
 
+    def until(self, t_s: float) -> ExamTour:
+        """The tour cut at ``t_s`` (held there): knots before it, the reference at it; the
+        views reached before it."""
+        t = min(max(float(t_s), 0.0), self.duration_s)
+        keep = self.times_s < t
+        ref = self.reference(t)
+        seen = self.view_times_s <= t
+        return ExamTour(
+            np.append(self.times_s[keep], t),
+            np.vstack([self.positions_m[keep], ref.position_m]),
+            np.vstack([self.headings[keep], ref.heading]),
+            self.view_times_s[seen],
+            tuple(v for v, s in zip(self.view_ids, seen, strict=True) if s),
+            self.name,
+            self.weights,
+        )
+
     def sample_times(self, max_step_s: float) -> np.ndarray:
         """Times covering the whole tour at most ``max_step_s`` apart, knots included."""
         out = []
