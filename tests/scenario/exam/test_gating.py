@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.gate import GateLimits, gate_target
+from sim.gate import GateCode, GateLimits, gate_target
 from sim.scenario.exam.gating import MARGIN, PoseGate, QuickMagnetCheck
 from sim.scene import Scene, scene_setup
 
@@ -34,7 +34,9 @@ def test_pose_gate_keeps_a_margin_above_the_threshold(arm, params, q_hover) -> N
     limits = GateLimits(w_threshold=0.8 * w_hover)
     assert gate_target(arm, params, limits, q_hover, centre, centre, DOWN).accepted
     strict = PoseGate(arm, params, limits, w_margin=0.5).check(q_hover, centre, DOWN)
-    assert not strict.ok and strict.code == MARGIN
+    # judged at the plan's w: by the gate itself, or by the margin where the gate's "raises w"
+    # exception would have let it through
+    assert not strict.ok and strict.code in (GateCode.SINGULAR.value, MARGIN)
     loose = PoseGate(arm, params, limits, w_margin=0.1).check(q_hover, centre, DOWN)
     assert loose.ok and loose.w >= 0.88 * w_hover
     assert np.degrees(np.arccos(np.clip(loose.heading @ DOWN, -1, 1))) < 2.0
