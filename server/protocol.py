@@ -545,7 +545,8 @@ class ExamStatus(msgspec.Struct, frozen=True, kw_only=True):
     """Where the exam is: ``touring``, ``paused`` (operator, take-over, off path, localization
     lost), ``replan`` (a plan of what is unseen is being made), ``done``."""
     progress: float
-    """0..1: coverage relative to the exam's goals (the least advanced of total and landmarks)."""
+    """0..1: mean over the total and the landmarks of each one's coverage relative to its goal
+    (capped at 1): 1 when every goal is met."""
     total: float
     """Seen area fraction of the mucosa, 0..1 (the exam's own count, the camera's rule)."""
     landmarks_complete: dict[str, bool]

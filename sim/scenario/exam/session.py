@@ -242,11 +242,12 @@ class ExamSession:
         return refused, first
 
     def progress(self) -> float:
-        """0..1: the coverage relative to the goals (the least advanced of total and landmarks)."""
+        """0..1: the mean, over the total and the six landmarks, of each one's coverage
+        relative to its goal (each capped at 1): 1 when every goal is met."""
         lm = self.coverage.landmarks()
         parts = [self.coverage.total / self.settings.total_goal]
         parts += [v / self.settings.landmark_goal for v in lm.values()]
-        return float(min(1.0, min(parts)))
+        return float(np.mean(np.minimum(1.0, parts)))
 
     def checklist(self) -> dict[str, bool]:
         """Each landmark complete (≥ :data:`sim.camera.LANDMARK_COMPLETE_FRACTION`)?"""
