@@ -54,6 +54,25 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
 
 
+KEYS = {
+    "camera_load_avg_1min": "the 1-minute load average when the group started (context)",
+    "camera_render_ms_p50": "one 160 × 160 stomach frame + coverage update, in process [ms]",
+    "camera_render_ms_p90": "the same, 90th percentile [ms]",
+    "camera_frame_ms_p50": "of which the frame (rays, shading) [ms]",
+    "camera_visible_ms_p50": "of which the visible faces and coverage update [ms]",
+    "camera_jpeg_ms_p50": "JPEG encoding of a frame [ms]",
+    "camera_hz": "distinct camera frames per second at a subscriber (backend with its camera)",
+    "state_hz_camera_off": "state samples per second at a subscriber, camera off",
+    "state_hz_camera_on": "the same in the same run, camera on",
+    "tick_ms_p50_camera_off": "the loop's median control-tick cost, camera off [ms]",
+    "tick_ms_p50_camera_on": "the same, camera on [ms]",
+    "tick_ms_p99_camera_off": "the loop's 99th-percentile tick cost, camera off [ms]",
+    "tick_ms_p99_camera_on": "the same, camera on [ms]",
+    "max_drift_ms_camera_off": "the loop's largest lag behind real time, camera off [ms]",
+    "max_drift_ms_camera_on": "the same, camera on [ms]",
+}
+
+
 def render_figures() -> dict[str, float]:
     """The in-process frame and coverage costs (module docstring)."""
     from sim.anatomy import default_stomach

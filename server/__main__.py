@@ -6,6 +6,7 @@ Examples::
     python -m server --port 7500 --speed 2 # twice real time on another loopback port
     python -m server --free-run            # as fast as possible (tests)
     python -m server --record session.jsonl
+    python -m server --heading-sensing     # 5-DOF localizer: closed-loop heading
     python -m server --replay session.jsonl
     python -m server --zenoh-config deploy.json5   # TLS, user/password, access control...
     python -m server --no-camera           # without the capsule camera's process
@@ -27,7 +28,7 @@ import sys
 import threading
 from dataclasses import replace
 
-from server.backend import Backend, run_replay
+from server.backend import Backend, open_announcing, run_replay
 from server.loop import Pacing
 from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
@@ -57,7 +58,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     run.add_argument("--free-run", action="store_true", help="as fast as possible (for tests)")
     run.add_argument(
-        "--min-state-hz", type=float, default=60.0, help="publish state at least this often (60)"
+        "--state-hz",
+        type=float,
+        default=Pacing.state_hz,
+        help=f"state samples per wall-clock second ({Pacing.state_hz:g})",
     )
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream (0)")
@@ -72,6 +76,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     sim.add_argument("--localization-hz", type=float, help="localization rate [Hz] (90)")
     sim.add_argument("--noise-std-m", type=float, help="localization noise per axis [m] (0.0005)")
+    sim.add_argument(
+        "--heading-sensing",
+        action="store_true",
+        help="5-DOF localizer: measure heading too and close the heading loop on it",
+    )
+    sim.add_argument(
+        "--heading-noise-std-rad",
+        type=float,
+        help="heading measurement noise per axis [rad] (0.01745 = 1°; 0 to 0.5236)",
+    )
     sim.add_argument(
         "--outage",
         action="append",
@@ -101,12 +115,20 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         choices=[s.value for s in Scene],
         help="what the camera sees (default: the simulation's scene)",
     )
+    cam.add_argument(
+        "--camera-zenoh-config",
+        metavar="FILE",
+        help="the camera process's own client config (like a console's); required with "
+        "--zenoh-config, whose file is the backend's (its listen endpoints, its credentials)",
+    )
     parser.add_argument("--log-level", default="INFO", help="logging level (INFO)")
     args = parser.parse_args(argv)
     if args.record and args.replay:
         parser.error("--record and --replay exclude each other")
     if not args.speed > 0:
         parser.error("--speed must be > 0")
+    if not 0 < args.state_hz < float("inf"):
+        parser.error("--state-hz must be > 0")
     return args
 
 
@@ -124,7 +146,10 @@ def _simulation(args: argparse.Namespace):
     from sim.simulation import Simulation, SimulationConfig
     from sim.warmup import warm_up
 
-    config = SimulationConfig(seed=args.seed, scene=Scene(args.scene))
+    # The plant sees the moving magnet at least as often as state samples it (at speed 1 the
+    # two coincide), so that each sample's magnet pose is the one the plant feels then.
+    magnet_hz = max(SimulationConfig.magnet_update_hz, args.state_hz / args.speed)
+    config = SimulationConfig(seed=args.seed, magnet_update_hz=magnet_hz, scene=Scene(args.scene))
     if args.field:
         config = replace(config, field_model=FieldModel(args.field))
     sensor = {}
@@ -134,6 +159,10 @@ def _simulation(args: argparse.Namespace):
         sensor["noise_std_m"] = args.noise_std_m
     if args.outage:
         sensor["outages"] = tuple(args.outage)
+    if args.heading_sensing:
+        sensor["heading_sensing"] = True
+    if args.heading_noise_std_rad is not None:
+        sensor["heading_noise_std_rad"] = args.heading_noise_std_rad
     if sensor:
         config = replace(config, sensor=replace(config.sensor, **sensor))
     sim = Simulation(config=config)
@@ -146,12 +175,18 @@ def start_camera(args: argparse.Namespace) -> subprocess.Popen | None:
     """The camera node as a child process connected to this backend (None with --no-camera)."""
     if args.no_camera or args.replay:
         return None
+    if args.zenoh_config and not args.camera_zenoh_config:
+        log.warning(
+            "camera not started: with --zenoh-config, give the camera its own client config "
+            "(--camera-zenoh-config FILE, like a console's; its account needs magcap/node/*)"
+        )
+        return None
     cmd = [sys.executable, "-m", "server.camera_node", "--parent-pid", str(os.getpid())]
     cmd += ["--rate-hz", str(args.camera_hz), "--log-level", args.log_level]
     scene = args.camera_scene or str(getattr(args, "scene", None) or "tank")
     cmd += ["--scene", scene]
-    if args.zenoh_config:
-        cmd += ["--zenoh-config", args.zenoh_config]
+    if args.camera_zenoh_config:
+        cmd += ["--zenoh-config", args.camera_zenoh_config]
     else:
         cmd += ["--port", str(args.port)]
     log.info("starting the camera process")
@@ -197,17 +232,14 @@ def main(argv: list[str] | None = None) -> int:
                 args.replay, config, args.speed, stop, wait_for_subscriber=not args.replay_now
             )
             return 0
-        pacing = Pacing(speed=args.speed, free_run=args.free_run, min_state_hz=args.min_state_hz)
+        pacing = Pacing(speed=args.speed, free_run=args.free_run, state_hz=args.state_hz)
         limits = RateLimits(rate_hz=args.rate_limit, burst=args.burst)
-        sim = _simulation(args)
     except MagcapError as error:
         log.error("%s", error)
         return 2
     try:
-        backend = Backend(sim, config, pacing, limits=limits, record=args.record)
-    except MagcapError as error:
-        log.error("%s", error)
-        return 2
+        # Consoles see "starting" during the slow part (the kernels' first compilation).
+        session, starting = open_announcing(config)
     except Exception as error:  # zenoh.ZError: the port is taken, a TLS file is missing...
         log.error("cannot start Zenoh: %s", error)
         return 1
@@ -223,6 +255,18 @@ def main(argv: list[str] | None = None) -> int:
 
     starter = threading.Thread(target=camera_when_running, name="camera-start", daemon=True)
     starter.start()
+    try:
+        sim = _simulation(args)
+        backend = Backend(
+            sim, session, pacing, limits=limits, record=args.record, starting=starting
+        )
+    except MagcapError as error:
+        log.error("%s", error)
+        session.close()
+        return 2
+    except BaseException:
+        session.close()
+        raise
     try:
         if not stop.is_set():
             backend.run()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import msgspec
 import numpy as np
 
 from server import protocol as proto
@@ -32,6 +31,7 @@ def build_state(
     tracking = float(np.linalg.norm(snap.capsule_position_m - snap.target_position_m))
     scalars = {
         "t": snap.t_s,
+        "estimate_t": snap.estimate_t_s,
         "w": snap.w,
         "w_threshold": snap.w_threshold,
         "tracking_error_m": tracking,
@@ -77,6 +77,8 @@ def build_state(
             noise_std_m=float(cfg.sensor.noise_std_m),
             status=snap.localization,
             age_s=float(age),
+            heading_sensing=bool(cfg.sensor.heading_sensing),
+            heading_noise_std_rad=float(cfg.sensor.heading_noise_std_rad),
         ),
         field_model=cfg.field_model,
         scene=cfg.scene,
@@ -87,9 +89,5 @@ def build_state(
         weights=v6(sim.controller.config.weights),
         r=float(cfg.controller.r_rad_s),
         heading_damping=float(cfg.controller.heading_damping),
+        estimate_t=float(snap.estimate_t_s),
     )
-
-
-def restamp(state: proto.State, *, seq: int, t: float, lease: str | None) -> proto.State:
-    """The same sample republished between control ticks: new ``seq``, fresh ``t`` [s]."""
-    return msgspec.structs.replace(state, seq=seq, t=t, lease=lease)

@@ -3,6 +3,8 @@
 Each run: the capsule starts on the tank floor; the loop lifts it to the maneuver's first
 reference and lets it settle (``settle_s``); then the maneuver plays and every control tick is
 logged. Errors are measured between the capsule's *true* position and the reference.
+``heading_sensing`` runs the closed-loop heading (a 5-DOF localizer, the heading filter and the
+PI heading law); without it heading is open loop, as in the paper.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.controller.capsule_controller import ControllerConfig
-from sim.estimation.localization import SensorConfig
+from sim.estimation.localization import HEADING_NOISE_STD_RAD, SensorConfig
 from sim.experiments.log import RunLog
 from sim.params import Params, load_params
 from sim.plant.fields import FieldModel
@@ -38,6 +40,9 @@ class RunSettings:
         settle_s: Time to lift off and settle before the maneuver [s].
         tail_s: Time logged after the maneuver's end [s].
         scene: Where the capsule swims (the paper's experiments: the tank).
+        heading_sensing: The localizer also measures heading and the controller closes the
+            heading loop on its estimate (closed loop); False is the paper's open loop.
+        heading_noise_std_rad: σ of the measured heading per tangent axis [rad].
     """
 
     localization_hz: float = 90.0
@@ -50,13 +55,20 @@ class RunSettings:
     settle_s: float = 20.0
     tail_s: float = 2.0
     scene: Scene = Scene.TANK
+    heading_sensing: bool = False
+    heading_noise_std_rad: float = HEADING_NOISE_STD_RAD
 
 
 def simulation_config(settings: RunSettings) -> SimulationConfig:
     """The simulation's configuration for ``settings`` (the tank scene)."""
     return SimulationConfig(
         field_model=settings.field_model,
-        sensor=SensorConfig(rate_hz=settings.localization_hz, noise_std_m=settings.noise_std_m),
+        sensor=SensorConfig(
+            rate_hz=settings.localization_hz,
+            noise_std_m=settings.noise_std_m,
+            heading_sensing=settings.heading_sensing,
+            heading_noise_std_rad=settings.heading_noise_std_rad,
+        ),
         controller=_controller_config(settings),
         seed=settings.seed,
         scene=settings.scene,
@@ -104,6 +116,8 @@ def run_maneuver(
         log.p_ref_m.append(ref.position_m)
         log.h_true.append(snap.capsule_heading)
         log.h_ref.append(ref.heading)
+        if settings.heading_sensing:
+            log.h_est.append(snap.capsule_heading_estimate)
         log.magnet_m.append(snap.magnet_position_m)
         log.w.append(snap.w)
         log.q_rad.append(snap.q_rad)

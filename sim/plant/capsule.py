@@ -36,9 +36,9 @@ split into substeps so that ω_n·dt_sub ≤ 0.3, ω_n² estimated from the last
 (μ0 ‖m_c‖ ‖H‖ / J for the alignment, 4 ‖f_m‖ / (‖p‖ M) for the translation).
 
 The step itself is compiled (:mod:`sim.plant.capsule_kernel`): with the DIPOLE and DISTORTED fields
-(sums of point dipoles) a call of :meth:`CapsulePlant.step` runs all its steps in the kernel,
-≈ 0.3 µs a step plus ≈ 3 µs a call; with CYLINDER (magpylib) each substep goes back to Python
-for the field, ≈ 140 µs a step (``tests/plant/test_capsule.py::test_step_speed``, this machine).
+(sums of point dipoles) a call of :meth:`CapsulePlant.step` runs all its steps in the kernel;
+with CYLINDER (magpylib) each substep goes back to Python for the field, far slower (the bench's
+``sim_realtime_factor`` and ``sim_realtime_factor_cylinder`` compare the two).
 """
 
 from __future__ import annotations
@@ -53,12 +53,11 @@ from sim.magnetics.dipole import MU0
 from sim.params import Params
 from sim.plant.body_model import CapsuleBody, capsule_body
 from sim.plant.capsule_kernel import (
-    MAX_OMEGA_DT,
-    MAX_SUBSTEPS,
     SEGMENT_SAMPLES,
     advance,
     body_vector,
     substep,
+    substep_count,
 )
 from sim.plant.fields import DipoleField, MagnetState, TruthField
 from sim.plant.walls import Walls, tank_walls
@@ -186,6 +185,7 @@ class CapsulePlant:
         if self._clearance_m(self.walls.rest_above_m, (1.0, 0.0, 0.0, 0.0)) < 0.0:
             raise OutOfRangeError("walls", self.walls.rest_above_m, "room for the capsule there")
         self._omega2 = 0.0
+        self._torque_bias = np.zeros(3)
         self.reset()
 
     # -- state --------------------------------------------------------------------------------
@@ -256,6 +256,27 @@ class CapsulePlant:
         return self._s[:3].copy()
 
     @property
+    def heading(self) -> np.ndarray:
+        """The capsule's principal axis, world frame (what :attr:`state` holds, without building
+        it)."""
+        _, _, _, _, _, _, qw, qx, qy, qz = self._s[:10].tolist()
+        return np.array(_rotate(qw, qx, qy, qz, 0.0, 0.0, 1.0))
+
+    @property
+    def torque_bias_nm(self) -> np.ndarray:
+        """A constant external torque [N·m] about the centre, world frame, applied at every step
+        (default zero): an unmodelled disturbance such as a tether's pull or an off-centre mass.
+        Not cleared by :meth:`reset`."""
+        return self._torque_bias.copy()
+
+    @torque_bias_nm.setter
+    def torque_bias_nm(self, value: object) -> None:
+        arr = vector3("torque_bias_nm", value)
+        if arr.shape != (3,):
+            raise InvalidInputError("torque_bias_nm", value, "a 3-vector [N·m]")
+        self._torque_bias = arr.astype(float)
+
+    @property
     def last_force_n(self) -> Wrench:
         """Forces [N] of the last substep by origin (world frame), for the console's arrows."""
         fm, _, ext, drag, _, contact, _ = self._last.reshape(7, 3).copy()
@@ -303,19 +324,19 @@ class CapsulePlant:
             magnet_state: The actuator (and wrist) pose; ``None`` = no magnet.
             n_steps: Number of steps (≥ 1).
             external_force_n: Extra world-frame force [N] at the centre (a push), held over the
-                steps; for tests and the console.
+                steps; for tests and the console. (:attr:`torque_bias_nm` adds a torque.)
         """
         if magnet_state is not None and not isinstance(magnet_state, MagnetState):
             raise InvalidInputError("magnet_state", magnet_state, "a MagnetState or None")
         if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
             raise OutOfRangeError("n_steps", n_steps, "an integer ≥ 1")
-        if external_force_n is None:
-            ext = np.zeros(3)
-        else:
-            ext = vector3("external_force_n", external_force_n)
-            if ext.shape != (3,):
+        ext = np.zeros(6)
+        if external_force_n is not None:
+            force = vector3("external_force_n", external_force_n)
+            if force.shape != (3,):
                 raise InvalidInputError("external_force_n", external_force_n, "a 3-vector [N]")
-            ext = ext.astype(float)
+            ext[:3] = force
+        ext[3:] = self._torque_bias
         n = int(n_steps)
         if magnet_state is None:
             sources = _NO_SOURCES
@@ -343,13 +364,18 @@ class CapsulePlant:
         self._steps += n
 
     def _step_python_field(self, magnet_state: MagnetState, n_steps: int, ext: np.ndarray) -> None:
-        """:meth:`step` for a field evaluated in Python (its ``force_torque_fast``)."""
+        """:meth:`step` for a field evaluated in Python (its ``force_torque_fast``).
+
+        Why a second loop beside the kernel's :func:`~sim.plant.capsule_kernel.advance`: a
+        compiled loop cannot call a Python field (magpylib's cylinder) at each substep, so
+        here the loop runs in Python around the same compiled substep (and substep count).
+        ``tests/plant/test_capsule.py`` binds the two: a point-dipole field taken through this
+        path follows the kernel's trajectory.
+        """
         dt, s, mc = self.dt_s, self._s, self.body.moment_a_m2
         pa = np.asarray(magnet_state.position_m, dtype=float)
         for _ in range(n_steps):
-            n_sub = 1
-            if self._omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
-                n_sub = min(MAX_SUBSTEPS, math.ceil(math.sqrt(self._omega2) * dt / MAX_OMEGA_DT))
+            n_sub = substep_count(self._omega2, dt)
             h = dt / n_sub
             for _ in range(n_sub):
                 px, py, pz, _, _, _, qw, qx, qy, qz = s[:10].tolist()

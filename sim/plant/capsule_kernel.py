@@ -3,9 +3,10 @@ a time.
 
 Everything here is scalar arithmetic compiled by numba (``cache=True``: compiled once per
 machine, then loaded from ``__pycache__``). The plant steps at ≥ 1 kHz and, in CPython, this
-arithmetic cost ≈ 8 µs a step; compiled it costs ≈ 0.2 µs, which is what lets a simulation run
-many times faster than real time. :mod:`sim.plant.capsule` documents the model and the scheme; the
-comments here say which part of it a block implements.
+scalar arithmetic would cost tens of times what it costs compiled, which is what lets a
+simulation run many times faster than real time (the bench's ``sim_realtime_factor``).
+:mod:`sim.plant.capsule` documents the model and the scheme; the comments here say which part
+of it a block implements.
 
 Data layout (float64 arrays, built by :class:`sim.plant.capsule.CapsulePlant`):
 
@@ -16,6 +17,8 @@ Data layout (float64 arrays, built by :class:`sim.plant.capsule.CapsulePlant`):
   space (:class:`sim.anatomy.sdf.DistanceGrid`: the tank's box or the stomach's mesh).
 * ``wall`` (:data:`WALL_FIELDS`,): the grid's origin (3) [m], 1/spacing [1/m], node counts (3),
   then contact slop [m], Baumgarte β, Coulomb friction coefficient μ.
+* ``ext`` (6,): external force [N] and torque [N·m] about the centre, world frame, held over the
+  call (pushes and disturbances; zero in normal operation).
 * ``sources`` (k, 6): point dipoles (position [m], moment [A·m²]) whose field the capsule feels
   (the actuator, then any induced dipoles of the DISTORTED model); k = 0 for no magnet.
 * ``last`` (21,): world-frame parts of the last substep: magnetic force, magnetic torque,
@@ -125,6 +128,15 @@ def principal_axis(s):
 
 
 @njit(cache=True)
+def substep_count(omega2, dt):
+    """Substeps of a step of ``dt`` [s] so that ω_n·dt_sub ≤ :data:`MAX_OMEGA_DT` (at most
+    :data:`MAX_SUBSTEPS`), ω_n² [1/s²] the previous substep's estimate."""
+    if omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
+        return min(MAX_SUBSTEPS, math.ceil(math.sqrt(omega2) * dt / MAX_OMEGA_DT))
+    return 1
+
+
+@njit(cache=True)
 def advance(s, sources, ext, body, grid, wall, dt, n_steps, omega2, last):
     """``n_steps`` steps of ``dt`` [s] under the point-dipole ``sources``; returns ω_n² [1/s²].
 
@@ -138,9 +150,7 @@ def advance(s, sources, ext, body, grid, wall, dt, n_steps, omega2, last):
     has_magnet = sources.shape[0] > 0
     pa = sources[0, 0:3].copy() if has_magnet else np.zeros(3)  # the actuator comes first
     for _ in range(n_steps):
-        n_sub = 1
-        if omega2 * dt * dt > MAX_OMEGA_DT * MAX_OMEGA_DT:
-            n_sub = min(MAX_SUBSTEPS, math.ceil(math.sqrt(omega2) * dt / MAX_OMEGA_DT))
+        n_sub = substep_count(omega2, dt)
         h = dt / n_sub
         for _ in range(n_sub):
             if has_magnet:
@@ -197,9 +207,11 @@ def substep(s, w, has_magnet, pa, ext, body, grid, wall, dt, last):
     fbx = r00 * fx + r10 * fy + r20 * fz
     fby = r01 * fx + r11 * fy + r21 * fz
     fbz = r02 * fx + r12 * fy + r22 * fz
-    tbx = r00 * tmx + r10 * tmy + r20 * tmz
-    tby = r01 * tmx + r11 * tmy + r21 * tmz
-    tbz = r02 * tmx + r12 * tmy + r22 * tmz
+    # Magnetic plus external torque (the external part is exactly zero in normal operation).
+    ttx, tty, ttz = tmx + ext[3], tmy + ext[4], tmz + ext[5]
+    tbx = r00 * ttx + r10 * tty + r20 * ttz
+    tby = r01 * ttx + r11 * tty + r21 * ttz
+    tbz = r02 * ttx + r12 * tty + r22 * ttz
     vbx = r00 * vx + r10 * vy + r20 * vz
     vby = r01 * vx + r11 * vy + r21 * vz
     vbz = r02 * vx + r12 * vy + r22 * vz

@@ -63,14 +63,17 @@ def wait_for(
 class Proc:
     """A child process with its output in a log file; stopped with SIGTERM, then SIGKILL."""
 
-    def __init__(self, name: str, args: list[str], log_dir: Path) -> None:
+    def __init__(
+        self, name: str, args: list[str], log_dir: Path, env: dict[str, str] | None = None
+    ) -> None:
         self.name = name
         self.args = args
         self.log_path = log_dir / f"{name}.log"
+        self.env = env or {}
         self.proc: subprocess.Popen[bytes] | None = None
 
     def start(self) -> Proc:
-        env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1", **self.env)
         self._log = open(self.log_path, "ab")  # noqa: SIM115 (closed in stop)
         self.proc = subprocess.Popen(
             [sys.executable, *self.args],
@@ -105,10 +108,13 @@ class Proc:
             return ""
 
 
-def backend_proc(port: int, log_dir: Path, extra: tuple[str, ...] = ()) -> Proc:
-    """``python -m server`` in real time on ``port`` (with ``extra`` arguments)."""
+def backend_proc(
+    port: int, log_dir: Path, extra: tuple[str, ...] = (), env: dict[str, str] | None = None
+) -> Proc:
+    """``python -m server`` in real time on ``port`` (with ``extra`` arguments; ``env``: extra
+    environment variables)."""
     args = ["-m", "server", "--port", str(port), "--speed", "1", *extra]
-    return Proc(f"server-{port}", args, log_dir)
+    return Proc(f"server-{port}", args, log_dir, env)
 
 
 def console_proc(
@@ -150,6 +156,7 @@ class StateProbe:
         self.session = zenoh.open(client_config(zenoh_port))
         self.state: proto.State | None = None
         self.count = 0
+        """States of new content received (:func:`server.protocol.is_new_content`)."""
         self._lock = threading.Lock()
         self._history: list[proto.State] = []
         self._sub = self.session.declare_subscriber(proto.KEY_STATE, self._on_state)
@@ -157,8 +164,8 @@ class StateProbe:
     def _on_state(self, sample: zenoh.Sample) -> None:
         state = proto.decode_state(sample.payload)
         with self._lock:
+            self.count += proto.is_new_content(self.state, state)
             self.state = state
-            self.count += 1
             self._history.append(state)
             del self._history[:-2000]
 

@@ -51,6 +51,10 @@ def assert_limits_kept(states: list[proto.State]) -> None:
             assert np.all(speed <= arm.qd_max_rad_s * 1.01), (a, b, speed)
 
 
+def angle_deg(a, b) -> float:
+    return math.degrees(math.acos(min(1.0, max(-1.0, float(np.dot(a, b))))))
+
+
 def settle(c: Client, seconds: float = 2.0) -> proto.State:
     """Let the simulation run ``seconds`` of simulated time (free run: a fraction of that)."""
     return c.wait_sim_time(seconds)
@@ -213,6 +217,18 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     assert not negative.accepted and "heading_damping" in negative.reason
     assert op.cmd("config", field_model="dipole").accepted
     op.wait_state(lambda s: s.field_model == proto.FieldModel.DIPOLE)
+    s = op.latest()
+    assert not s.localization.heading_sensing
+    assert s.localization.heading_noise_std_rad == pytest.approx(math.radians(1.0))
+    assert op.cmd("config", heading_sensing=True, heading_noise_std_rad=0.01).accepted
+    s = op.wait_state(lambda s: s.localization.heading_sensing)
+    assert s.localization.heading_noise_std_rad == 0.01
+    s = settle(op, 2.0)  # the filter converges on the measured heading
+    assert angle_deg(s.capsule_heading_estimate, s.capsule_heading) < 1.5
+    big = op.cmd("config", heading_noise_std_rad=1.0)
+    assert not big.accepted and big.code == C.OUT_OF_RANGE and "heading_noise_std_rad" in big.reason
+    assert op.cmd("config", heading_sensing=False).accepted
+    op.wait_state(lambda s: not s.localization.heading_sensing)
     bad = op.cmd("config", localization_hz=5000.0)
     assert not bad.accepted and bad.code == C.OUT_OF_RANGE and "rate_hz" in bad.reason
     unknown = op.cmd("config", gain=3.0)
@@ -229,18 +245,32 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
 
 
 def test_localization_loss_holds_the_arm_and_refuses_motion(tmp_path) -> None:
-    """A scheduled outage (sim seconds 20 to 22): state says lost, the arm holds, then resumes."""
-    args = ("--speed", "5", "--outage", "20:22")  # the outage comes 4 s after the start
+    """A scheduled outage (sim seconds 20 to 26): state says lost, the arm holds, then resumes."""
+    args = ("--speed", "5", "--outage", "20:26")  # 4 s after the start, lost for > 1 s of wall
     with backend(tmp_path, *args) as proc, Client(proc.port, "op") as c:
         c.take_lease()
         lost = c.wait_state(lambda s: s.localization.status == proto.LocalizationStatus.LOST)
-        reply = c.jog("position", (0.0, 0.0, 0.001))
-        if c.latest().localization.status == proto.LocalizationStatus.LOST:
-            assert not reply.accepted and reply.code == C.LOCALIZATION_LOST, reply
+        reply = c.jog("position", (0.0, 0.0, 0.001))  # within ms: still lost for a second
+        assert not reply.accepted and reply.code == C.LOCALIZATION_LOST, reply
         held = [s.q for _, s in c.states if s.localization.status == "lost" and s.t >= lost.t]
         assert len(set(held)) == 1  # not one joint moved while lost
         back = c.wait_state(lambda s: s.localization.status == proto.LocalizationStatus.OK)
-        # Measurements return at 22 s; the first state seen says so within a state period of
+        # Measurements return at 26 s; the first state seen says so within a state period of
         # the recovery, later only when a loaded machine makes the 5× loop publish sparsely.
-        assert 22.0 <= back.t < 24.0
+        assert 26.0 <= back.t < 28.0
         assert c.jog("position", (0.0, 0.0, 0.0)).accepted
+
+
+def test_heading_sensing_from_the_command_line(tmp_path) -> None:
+    """``--heading-sensing``: state says so and the estimate is the filter's, not eq. (7)."""
+    args = ("--free-run", "--heading-sensing", "--heading-noise-std-rad", "0.02")
+    with backend(tmp_path, *args) as proc, Client(proc.port, "watcher", token=False) as c:
+        s = c.wait_state(levitating, 30.0)
+        assert s.localization.heading_sensing and s.localization.heading_noise_std_rad == 0.02
+        s = settle(c, 3.0)
+        errors = [
+            angle_deg(x.capsule_heading_estimate, x.capsule_heading)
+            for _, x in list(c.states)[-200:]
+            if x.t >= s.t - 2.0
+        ]
+        assert errors and np.mean(errors) < 1.5
