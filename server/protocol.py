@@ -45,6 +45,7 @@ from sim.errors import InvalidInputError, MagcapError, NonFiniteError, ShapeErro
 from sim.estimation.localization import HEADING_NOISE_RANGE_RAD, LocalizationStatus
 from sim.gate import JogFrame, JogKind
 from sim.plant.field_model import FieldModel
+from sim.scenario.exam.phase import ExamPhase
 from sim.scenario.presets import PresetState
 from sim.scene import Scene
 
@@ -588,6 +589,28 @@ class Localization(msgspec.Struct, frozen=True, kw_only=True):
     """Heading measurement noise, σ per tangent axis [rad] (the setting, also when off)."""
 
 
+class ExamStatus(msgspec.Struct, frozen=True, kw_only=True):
+    """The auto-exam's progress (``State.exam``), while an exam exists."""
+
+    phase: ExamPhase
+    """Where the exam is: ``touring``, ``paused`` (operator, take-over, off path, localization
+    lost), ``replan`` (a plan of what is unseen is being made), ``done``."""
+    progress: float
+    """0..1: mean over the total and the landmarks of each one's coverage relative to its goal
+    (capped at 1): 1 when every goal is met."""
+    total: float
+    """Seen area fraction of the mucosa, 0..1 (the exam's own count, the camera's rule)."""
+    landmarks_complete: dict[str, bool]
+    """Each landmark complete (≥ 90 % of its area seen)?"""
+    plans: int
+    """Plans made so far (the first, and re-plans after pauses, detours and unseen leftovers)."""
+    paused_why: str | None = None
+    """Why the exam is paused (``"operator"``, ``"operator took over"``, ``"off path"``,
+    ``"localization lost"``), null otherwise."""
+    gate_refusals: int = 0
+    """Tour samples the gate refused (a refused tour is never played)."""
+
+
 class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """One sample of the simulation, published on ``magcap/state``. World frame, SI units.
 
@@ -648,6 +671,8 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Where the preset maneuver is."""
     preset_progress: float
     """Fraction of the preset maneuver done, 0 to 1."""
+    exam: ExamStatus | None = None
+    """The auto-exam's status while one exists (started and not stopped), else null."""
     localization: Localization
     """Localization settings and health."""
     field_model: FieldModel
@@ -1007,6 +1032,8 @@ __all__ = [
     "LeaseCommand",
     "Localization",
     "LocalizationStatus",
+    "ExamPhase",
+    "ExamStatus",
     "PresetAction",
     "PresetCommand",
     "PresetState",

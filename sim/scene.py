@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # the enum is imported by the wire's module: it loads no geometry
-    from sim.anatomy import BodyEnvelope, StomachMesh
+    from sim.anatomy import BodyEnvelope, DistanceGrid, StomachMesh
     from sim.params import Params
     from sim.plant.walls import Walls
     from sim.workspace import StomachWorkspace, TankWorkspace
@@ -76,8 +76,8 @@ def scene_setup(
 ) -> SceneSetup:
     """The setup of ``scene``; margins as the gate's limits give them (:class:`GateLimits`)."""
     from sim.anatomy import default_stomach, default_stomach_sdf
-    from sim.plant.walls import stomach_walls, tank_walls
-    from sim.workspace import StomachWorkspace, TankWorkspace, magnet_radius_m
+    from sim.plant.walls import tank_walls
+    from sim.workspace import TankWorkspace
 
     scene = Scene(scene)
     if scene is Scene.TANK:
@@ -87,8 +87,31 @@ def scene_setup(
             TankWorkspace(params, tank_margin_m, magnet_clearance_m),
             np.asarray(params.scene.tank_center_m, dtype=float),
         )
-    mesh, grid = default_stomach(), default_stomach_sdf()
-    envelope = _envelope()
+    return stomach_setup(
+        default_stomach(),
+        default_stomach_sdf(),
+        params,
+        stomach_margin_m=stomach_margin_m,
+        magnet_clearance_m=magnet_clearance_m,
+        envelope=_envelope(),
+    )
+
+
+def stomach_setup(
+    mesh: StomachMesh,
+    grid: DistanceGrid,
+    params: Params,
+    *,
+    stomach_margin_m: float = 0.003,
+    magnet_clearance_m: float = 0.02,
+    envelope: BodyEnvelope | None = None,
+) -> SceneSetup:
+    """The stomach scene of any phantom ``mesh`` with its distance ``grid`` (e.g. a generated
+    variant); ``envelope`` defaults to :func:`body_envelope` of the mesh."""
+    from sim.plant.walls import stomach_walls
+    from sim.workspace import StomachWorkspace, magnet_radius_m
+
+    envelope = envelope or body_envelope(mesh)
     workspace = StomachWorkspace(
         mesh,
         grid,
@@ -99,7 +122,7 @@ def scene_setup(
         magnet_clearance_m,
     )
     return SceneSetup(
-        scene,
+        Scene.STOMACH,
         stomach_walls(params, grid, mesh.home_m),
         workspace,
         mesh.home_m.copy(),

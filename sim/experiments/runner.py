@@ -59,8 +59,9 @@ class RunSettings:
     heading_noise_std_rad: float = HEADING_NOISE_STD_RAD
 
 
-def simulation_for(settings: RunSettings, params: Params | None = None, arm=None) -> Simulation:
-    config = SimulationConfig(
+def simulation_config(settings: RunSettings) -> SimulationConfig:
+    """The simulation's configuration for ``settings`` (the tank scene)."""
+    return SimulationConfig(
         field_model=settings.field_model,
         sensor=SensorConfig(
             rate_hz=settings.localization_hz,
@@ -72,7 +73,10 @@ def simulation_for(settings: RunSettings, params: Params | None = None, arm=None
         seed=settings.seed,
         scene=settings.scene,
     )
-    return Simulation(params or load_params(), config, arm=arm)
+
+
+def simulation_for(settings: RunSettings, params: Params | None = None, arm=None) -> Simulation:
+    return Simulation(params or load_params(), simulation_config(settings), arm=arm)
 
 
 def _controller_config(settings: RunSettings) -> ControllerConfig:
