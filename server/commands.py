@@ -78,28 +78,6 @@ class Outcome:
     event: Event
 
 
-class _Envelope(msgspec.Struct):
-    """Just the addressing fields of any payload (everything else ignored)."""
-
-    client: proto.ClientId | None = None
-    seq: proto.Seq | None = None
-
-
-_ENVELOPE = msgspec.json.Decoder(_Envelope)
-
-
-def _peek(payload: Any) -> tuple[int | None, str | None]:
-    """``(seq, client)`` of a payload when it is a JSON object that has them, else Nones."""
-    try:
-        data = payload.to_bytes() if hasattr(payload, "to_bytes") else payload
-        if not isinstance(data, bytes | bytearray) or len(data) > proto.MAX_PAYLOAD_BYTES:
-            return None, None
-        env = _ENVELOPE.decode(data)
-    except (msgspec.DecodeError, RecursionError, TypeError):
-        return None, None
-    return env.seq, env.client
-
-
 def _finite(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -136,7 +114,10 @@ class CommandHandler:
             CommandName.RESET: self._reset,
             CommandName.CONFIG: self._config,
             CommandName.LEASE: self._lease,
+            CommandName.PREVIEW: self._preview,
         }
+        self.preview_request: proto.PreviewCommand | None = None
+        """The latest preview command of the holder (frame and steps the preview evaluates)."""
 
     # -- entry point ----------------------------------------------------------------------------
 
@@ -149,19 +130,31 @@ class CommandHandler:
             name = proto.command_from_key(key_expr)
             cmd = proto.decode_command(name, payload)
             client, seq = cmd.client, cmd.seq
-            if not self.limiter.allow(client):
+            if not self.limiter.allow(self._sender(cmd)):
                 reply = Reply.reject(seq, RejectCode.RATE_LIMITED, self.limiter.reason())
             else:
                 reply = self._dispatch[name](cmd)
         except ProtocolError as error:
             if error.seq is None and error.client is None and name is None:
-                error.seq, error.client = _peek(payload)  # unknown key: still echo the seq
+                error.seq, error.client = proto.peek(payload)  # unknown key: still echo the seq
             client = client or error.client
             reply = Reply.from_error(error)
         except Exception as error:  # a bug: reply, log, keep serving
             reply = self._internal(seq, error)
         self._count(reply)
         return Outcome(reply, Event.of(self.sim.t_s, name, client, reply))
+
+    def _sender(self, cmd: Any) -> str:
+        """The rate limiter's key for ``cmd``: one nobody else can spend.
+
+        The lease holder's commands (with the valid token) count against the token, which only
+        the holder knows; every other command counts against the id it claims. A flood in the
+        holder's name without its token therefore spends a bucket the holder never uses.
+        """
+        token = getattr(cmd, "token", None)
+        if self.lease.valid_token(token):
+            return f"token:{token}"
+        return f"id:{cmd.client}"
 
     def counts(self) -> dict[str, int]:
         """Replies so far by outcome (``accepted`` or the rejection code), for the logs."""
@@ -183,13 +176,14 @@ class CommandHandler:
 
     # -- shared checks --------------------------------------------------------------------------
 
-    def _not_holder(self, seq: int | None, client: str, *, gated: bool = False) -> Reply | None:
-        if self.lease.is_holder(client):
+    def _not_holder(self, cmd: Any, *, gated: bool = False) -> Reply | None:
+        """The refusal of a lease-gated command whose sender does not prove it holds the lease
+        (its id and the lease's token), else None."""
+        if self.lease.is_holder(cmd.client, cmd.token):
             return None
         w = _finite(self._w_now()) if gated else None
-        return Reply.reject(
-            seq, RejectCode.NOT_LEASE_HOLDER, self.lease.reason_not_holder(client), w_now=w
-        )
+        reason = self.lease.reason_not_holder(cmd.client, cmd.token)
+        return Reply.reject(cmd.seq, RejectCode.NOT_LEASE_HOLDER, reason, w_now=w)
 
     def _motion_blocked(self, seq: int, *, gated: bool = True) -> Reply | None:
         """Why the capsule may not be moved by a command now (call under the lock)."""
@@ -229,10 +223,10 @@ class CommandHandler:
     # -- commands -------------------------------------------------------------------------------
 
     def _jog(self, cmd: proto.JogCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+        if bad := self._not_holder(cmd, gated=True):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+            if bad := self._not_holder(cmd, gated=True):
                 return bad
             if cmd.hold and (held := self.deadman.refresh(cmd)) is not None:
                 # A refresh of the active hold: the loop applies it at each tick, and gates it.
@@ -246,10 +240,10 @@ class CommandHandler:
         return self._from_gate(cmd.seq, decision)
 
     def _target(self, cmd: proto.TargetCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+        if bad := self._not_holder(cmd, gated=True):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+            if bad := self._not_holder(cmd, gated=True):
                 return bad
             self.deadman.cancel()
             if bad := self._motion_blocked(cmd.seq):
@@ -258,7 +252,7 @@ class CommandHandler:
         return self._from_gate(cmd.seq, decision)
 
     def _preset(self, cmd: proto.PresetCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client):
+        if bad := self._not_holder(cmd):
             return bad
         action = cmd.action
         maneuver = None
@@ -270,7 +264,7 @@ class CommandHandler:
             except InvalidInputError as error:
                 return Reply.reject(cmd.seq, RejectCode.UNREACHABLE, f"preset unavailable: {error}")
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client):
+            if bad := self._not_holder(cmd):
                 return bad
             sim, preset = self.sim, self.sim.preset
             if action is proto.PresetAction.START:
@@ -302,10 +296,10 @@ class CommandHandler:
         return Reply.accept(cmd.seq)
 
     def _reset(self, cmd: proto.ResetCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client):
+        if bad := self._not_holder(cmd):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client):
+            if bad := self._not_holder(cmd):
                 return bad
             self.deadman.cancel()
             sim = self.sim
@@ -317,10 +311,10 @@ class CommandHandler:
         return Reply.accept(cmd.seq)
 
     def _config(self, cmd: proto.ConfigCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client):
+        if bad := self._not_holder(cmd):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client):
+            if bad := self._not_holder(cmd):
                 return bad
             try:
                 changes = self._config_changes(cmd)
@@ -362,16 +356,22 @@ class CommandHandler:
 
     def _lease(self, cmd: proto.LeaseCommand) -> Reply:
         if cmd.action is proto.LeaseAction.TAKE:
-            decision = self.lease.take(cmd.client)
+            decision = self.lease.take(cmd.client, cmd.token)
         else:
-            decision = self.lease.release(cmd.client)
+            decision = self.lease.release(cmd.client, cmd.token)
         if decision.accepted:
             with self.lock.command():
                 held = self.deadman.active
-                if held is not None and not self.lease.is_holder(held.client):
+                if held is not None and self.lease.holder != held.client:
                     self.deadman.cancel()  # a hold never outlives its holder's lease
-            return Reply.accept(cmd.seq)
+            return Reply.accept(cmd.seq, token=decision.token)
         return Reply.reject(cmd.seq, decision.code or RejectCode.INTERNAL, decision.reason or "")
+
+    def _preview(self, cmd: proto.PreviewCommand) -> Reply:
+        if bad := self._not_holder(cmd):
+            return bad
+        self.preview_request = cmd
+        return Reply.accept(cmd.seq)
 
     # -- called by the loop at each tick, under the simulation lock ------------------------------
 
@@ -388,7 +388,7 @@ class CommandHandler:
         held = self.deadman.due()
         if held is None:
             return events
-        if not self.lease.is_holder(held.client):
+        if self.lease.holder != held.client:
             self.deadman.cancel()
             return events
         if bad := self._motion_blocked(held.seq, gated=False):

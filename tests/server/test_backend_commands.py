@@ -210,7 +210,7 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     assert op.cmd("config", field_model="dipole").accepted
     op.wait_state(lambda s: s.field_model == proto.FieldModelName.DIPOLE)
     bad = op.cmd("config", localization_hz=5000.0)
-    assert not bad.accepted and bad.code == C.OUT_OF_RANGE and "rate_hz" in bad.reason
+    assert not bad.accepted and bad.code == C.OUT_OF_RANGE and "[1, 500] Hz" in bad.reason
     unknown = op.cmd("config", gain=3.0)
     assert not unknown.accepted and unknown.code == C.MALFORMED and "gain" in unknown.reason
     nothing = op.cmd("config")
