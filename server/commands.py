@@ -14,10 +14,13 @@ bad input and floods cost microseconds and never reach the simulation lock:
 
 Policies: jogs and targets are refused while a preset is active (running or paused: its
 reference drives the target), while the e-stop is engaged and while localization is lost. A
-preset is started only when none is active. ``reset`` clears the e-stop, stops any preset and
-sends the capsule back to the home pose (tank centre, pointing down) through the gate; when the
-gate refuses home, the capsule holds where it is. A finished preset is stopped by the loop one
-tick after it reports ``done``, so that jogs work again.
+preset is started only when none is active and the gate accepts its whole reference (refused
+with the time, position and w of the first bad point). ``reset`` clears the e-stop, stops any
+preset and sends the capsule home (tank centre, pointing down) on a way the gate accepts leg by
+leg (:meth:`sim.simulation.Simulation.reset`); when none passes, the capsule holds where it is.
+A finished preset is stopped by the loop one tick after it reports ``done``, so that jogs work
+again. ``config`` holds the threshold between the backend's floor and the home pose's w with a
+margin. The gate's own decisions (a watchdog violation, a preset paused) become events.
 
 The gate costs one to a few milliseconds; it runs in the Zenoh callback under the simulation lock
 (which commands get before the loop, see :mod:`server.simlock`), so an acknowledgement does not
@@ -44,8 +47,8 @@ from server.preset_factory import PresetFactory, UnknownPresetError
 from server.protocol import CommandName, Event, ProtocolError, RejectCode, Reply
 from server.ratelimit import ClientRateLimiter
 from server.simlock import SimLock
-from sim.errors import InvalidInputError
-from sim.gate import GateCode, GateDecision
+from sim.errors import InvalidInputError, OutOfRangeError
+from sim.gate import GateCode, GateDecision, GateNotice
 from sim.plant.fields import FieldModel
 from sim.scenario.presets import PresetState
 from sim.simulation import LocalizationStatus, Simulation
@@ -60,11 +63,9 @@ GATE_CODES: dict[GateCode, RejectCode] = {
     GateCode.JOINT_LIMIT: RejectCode.JOINT_LIMIT,
     GateCode.NO_SOLUTION: RejectCode.UNREACHABLE,
     GateCode.SINGULAR: RejectCode.GATE,
+    GateCode.VIOLATION: RejectCode.GATE_VIOLATION,
 }
 """The wire's rejection code of each gate verdict."""
-
-HOME_HEADING = (0.0, 0.0, -1.0)
-"""Heading of the home pose (pointing down); its position is the tank centre."""
 
 _LOGGED_INTERNAL_ERRORS = 20
 """Full tracebacks are logged for this many internal errors, then one in a hundred."""
@@ -213,12 +214,17 @@ class CommandHandler:
 
     @staticmethod
     def _from_gate(seq: int, decision: GateDecision) -> Reply:
-        w_now, w_pred = _finite(decision.w_now), _finite(decision.w_predicted)
+        w = {
+            "w_now": _finite(decision.w_now),
+            "w_predicted": _finite(decision.w_predicted),
+            "w_hold": _finite(decision.w_hold),
+            "w_along": _finite(decision.w_along),
+        }
         if decision.accepted:
-            return Reply.accept(seq, w_now=w_now, w_predicted=w_pred)
+            return Reply.accept(seq, **w)
         code = GATE_CODES.get(decision.code, RejectCode.INTERNAL)
         reason = decision.reason or f"refused by the gate ({decision.code.value})"
-        return Reply.reject(seq, code, reason, w_now=w_now, w_predicted=w_pred)
+        return Reply.reject(seq, code, reason, **w)
 
     # -- commands -------------------------------------------------------------------------------
 
@@ -271,7 +277,8 @@ class CommandHandler:
                 if bad := self._motion_blocked(cmd.seq, gated=False):
                     return bad
                 self.deadman.cancel()
-                sim.start_preset(maneuver)
+                # Its whole reference is predicted first; refused with the first bad point.
+                return self._from_gate(cmd.seq, sim.start_preset(maneuver))
             elif action is proto.PresetAction.PAUSE:
                 if preset is None or preset.state is PresetState.DONE:
                     return Reply.reject(cmd.seq, RejectCode.NO_PRESET, "no preset is running")
@@ -302,13 +309,16 @@ class CommandHandler:
             if bad := self._not_holder(cmd):
                 return bad
             self.deadman.cancel()
-            sim = self.sim
-            sim.reset()
-            home = np.asarray(sim.params.scene.tank_center_m, dtype=float)
-            decision = sim.gate_target(home, np.array(HOME_HEADING))
+            decision = self.sim.reset()  # the way home is planned and gated leg by leg
         if not decision.accepted:
-            log.info("reset: holding where the capsule is; home refused: %s", decision.reason)
-        return Reply.accept(cmd.seq)
+            log.info("reset: holding where the capsule is; no way home: %s", decision.reason)
+        return Reply.accept(
+            cmd.seq,
+            w_now=_finite(decision.w_now),
+            w_predicted=_finite(decision.w_predicted),
+            w_hold=_finite(decision.w_hold),
+            w_along=_finite(decision.w_along),
+        )
 
     def _config(self, cmd: proto.ConfigCommand) -> Reply:
         if bad := self._not_holder(cmd):
@@ -333,7 +343,7 @@ class CommandHandler:
         cfg = self.sim.config
         changes: dict[str, Any] = {}
         if cmd.w_threshold is not None:
-            changes["gate"] = replace(cfg.gate, w_threshold=float(cmd.w_threshold))
+            changes["gate"] = replace(cfg.gate, w_threshold=self._threshold(cmd.w_threshold))
         sensor = {}
         if cmd.localization_hz is not None:
             sensor["rate_hz"] = float(cmd.localization_hz)
@@ -353,6 +363,25 @@ class CommandHandler:
         if cmd.field_model is not None:
             changes["field_model"] = FieldModel(cmd.field_model.value)
         return changes
+
+    def _threshold(self, value: float) -> float:
+        """``value`` when within the floor and the ceiling, else :class:`OutOfRangeError`.
+
+        The floor is the backend's ``--w-threshold-min`` (0 only with ``--allow-gate-off``:
+        no client can switch the gate off); the ceiling is the home pose's predicted w with a
+        margin, so that reset always has a gated way home.
+        """
+        lo, hi = self.sim.config.gate.w_threshold_min, self.sim.w_threshold_max
+        if value < lo:
+            off = " (turning the gate off takes --allow-gate-off on the backend)" if lo else ""
+            raise OutOfRangeError(
+                "w_threshold", value, f"at least the floor {lo:g} (--w-threshold-min){off}"
+            )
+        if value > hi:
+            raise OutOfRangeError(
+                "w_threshold", value, f"at most {hi:.3g}, the home pose's w with a margin"
+            )
+        return float(value)
 
     def _lease(self, cmd: proto.LeaseCommand) -> Reply:
         if cmd.action is proto.LeaseAction.TAKE:
@@ -379,6 +408,7 @@ class CommandHandler:
         """Repeat the held jog, stop a finished preset, free an orphaned lease; their events."""
         events: list[Event] = []
         sim = self.sim
+        events += [self._notice_event(n) for n in sim.drain_notices()]
         if (loss := self.lease.expire()) is not None:
             self.deadman.cancel(loss.client)
             events.append(self._lease_lost_event(loss))
@@ -406,6 +436,13 @@ class CommandHandler:
             reply = msgspec.structs.replace(reply, reason=f"held jog stopped: {reply.reason}")
             events.append(Event.of(sim.t_s, CommandName.JOG, held.client, reply))
         return events
+
+    def _notice_event(self, notice: GateNotice) -> Event:
+        """The event of a decision the gate took by itself (accepted: it was taken)."""
+        reply = Reply(
+            seq=None, accepted=True, reason=notice.reason, w_now=_finite(notice.w), w_predicted=None
+        )
+        return Event.of(notice.t_s, None, None, reply, notice=notice.kind)
 
     def token_disappeared(self, client: str) -> Event | None:
         """A client's liveliness token vanished (Zenoh thread): free its lease; the event."""

@@ -41,7 +41,7 @@ from sim.errors import (
     ProtocolError,
     ShapeError,
 )
-from sim.gate import JogFrame, JogKind  # the gate's own enums: one definition for both layers
+from sim.gate import JogFrame, JogKind, NoticeKind  # the gate's enums: one definition
 
 # --------------------------------------------------------------------------------------------
 # Key expressions
@@ -268,19 +268,6 @@ class FieldModelName(StrEnum):
     """Finite axially magnetized cylinder (magpylib)."""
     DISTORTED = "distorted"
     """A deliberately perturbed field, to test robustness."""
-
-
-class EventKind(StrEnum):
-    """What an :class:`Event` records."""
-
-    COMMAND = "command"
-    """A decision on a command (or a lease the backend freed)."""
-    GATE_VIOLATION = "gate_violation"
-    """The realized w stayed below the threshold for too long: the target froze."""
-    GATE_CLEARED = "gate_cleared"
-    """The realized w is back above the threshold."""
-    PRESET_PAUSED = "preset_paused"
-    """A preset's next reference step would have crossed the gate: the preset paused."""
 
 
 class RejectCode(StrEnum):
@@ -526,6 +513,9 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
     for display only."""
     token: str | None = None
     """The lease token, in the reply to a granted ``take`` only (never in state or events)."""
+    w_along: float | None = None
+    """The smallest predicted w on the way to the commanded target (the gate refuses a way
+    that passes below the threshold, too); gated commands, else null."""
 
     @classmethod
     def accept(
@@ -535,6 +525,7 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
         w_now: float | None = None,
         w_predicted: float | None = None,
         w_hold: float | None = None,
+        w_along: float | None = None,
         token: str | None = None,
     ) -> Reply:
         """An acceptance."""
@@ -545,6 +536,7 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
             w_now=w_now,
             w_predicted=w_predicted,
             w_hold=w_hold,
+            w_along=w_along,
             token=token,
         )
 
@@ -558,6 +550,7 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
         w_now: float | None = None,
         w_predicted: float | None = None,
         w_hold: float | None = None,
+        w_along: float | None = None,
     ) -> Reply:
         """A rejection with its code and human-readable reason."""
         return cls(
@@ -568,6 +561,7 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
             w_predicted=w_predicted,
             code=code,
             w_hold=w_hold,
+            w_along=w_along,
         )
 
     @classmethod
@@ -599,8 +593,11 @@ class Event(msgspec.Struct, frozen=True, kw_only=True):
     """As in :class:`Reply`."""
     w_hold: float | None = None
     """As in :class:`Reply`."""
-    kind: EventKind = EventKind.COMMAND
-    """What the record is about: a command decision, or a decision of the backend's own."""
+    w_along: float | None = None
+    """As in :class:`Reply`."""
+    notice: NoticeKind | None = None
+    """Null for a command decision; else the decision the gate took by itself (a violation,
+    its clearing, a preset paused, reset's way home abandoned), explained in ``reason``."""
 
     @classmethod
     def of(
@@ -609,7 +606,7 @@ class Event(msgspec.Struct, frozen=True, kw_only=True):
         command: CommandName | None,
         client: str | None,
         reply: Reply,
-        kind: EventKind | None = None,
+        notice: NoticeKind | None = None,
     ) -> Event:
         """The event recording ``reply`` to a ``command`` from ``client`` at time ``t`` [s].
 
@@ -626,7 +623,8 @@ class Event(msgspec.Struct, frozen=True, kw_only=True):
             w_now=reply.w_now,
             w_predicted=reply.w_predicted,
             w_hold=reply.w_hold,
-            kind=kind or EventKind.COMMAND,
+            w_along=reply.w_along,
+            notice=notice,
         )
 
 
@@ -1139,12 +1137,12 @@ __all__ = [
     "ConfigCommand",
     "EstopCommand",
     "Event",
-    "EventKind",
     "GatePreview",
     "FieldModelName",
     "JogCommand",
     "JogFrame",
     "JogKind",
+    "NoticeKind",
     "LeaseAction",
     "LeaseCommand",
     "Localization",

@@ -233,3 +233,16 @@ def test_duplicate_keys_are_refused(parts) -> None:
     assert not reply.accepted and reply.code == C.MALFORMED
     assert "duplicate key `delta`" in reply.reason
     assert reply.seq == 3
+
+
+def test_the_gate_is_switched_off_only_from_the_backend_command_line(parts, sim) -> None:
+    handler, clock = parts
+    off = send(handler, "config", w_threshold=0.0)
+    assert not off.accepted and off.code == C.OUT_OF_RANGE and "--allow-gate-off" in off.reason
+    gate = sim.config.gate
+    sim.reconfigure(gate=replace(gate, w_threshold_min=0.0))  # what --allow-gate-off does
+    try:
+        assert send(handler, "config", w_threshold=0.0).accepted
+        assert sim.config.gate.w_threshold == 0.0
+    finally:
+        sim.reconfigure(gate=gate)

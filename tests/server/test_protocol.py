@@ -236,7 +236,7 @@ def test_reply_json_always_has_the_design_keys() -> None:
     accepted = json.loads(proto.encode(proto.Reply.accept(1)))
     assert accepted == {
         "seq": 1, "accepted": True, "reason": None, "w_now": None, "w_predicted": None,
-        "code": None, "w_hold": None, "token": None,
+        "code": None, "w_hold": None, "token": None, "w_along": None,
     }  # fmt: skip
     rejected = json.loads(
         proto.encode(proto.Reply.reject(None, proto.RejectCode.RATE_LIMITED, "flood"))
