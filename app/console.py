@@ -233,13 +233,17 @@ class Console:
                 del self._holds[tab_id]
 
     def _send_held(self, tab_id: str, hold: jog.ActiveHold) -> None:
+        state = self.bus.state
+        rate = None if state is None else state.control_rate_hz
+        if not rate:
+            return  # the backend has not said its control rate: no held delta to send
         cmd = proto.JogCommand(
             client=tab_id,
             seq=self.bus.next_seq(),
             token=self.token_of(tab_id),
             kind=hold.button.kind,
             frame=hold.frame,
-            delta=jog.held_delta(hold.button, hold.step),
+            delta=jog.held_delta(hold.button, hold.step, rate),
             hold=True,
         )
         # A refresh that waited past the dead-man's timeout is useless: the bus drops it.
@@ -263,6 +267,23 @@ class Console:
             name=name,
         )
         self._send(tab_id, cmd, f"preset {action.value}" + (f" {name}" if name else ""))
+
+    def preview(
+        self, tab_id: str, frame: proto.JogFrame, position_step: float, heading_step: float
+    ) -> None:
+        """Ask the backend to preview the jog buttons at these steps (the holder's tab)."""
+        token = self.token_of(tab_id)
+        if token is None:
+            return
+        cmd = proto.PreviewCommand(
+            client=tab_id,
+            seq=self.bus.next_seq(),
+            token=token,
+            frame=frame,
+            position_step=position_step,
+            heading_step=heading_step,
+        )
+        self._send(tab_id, cmd, "gate preview")
 
     def config(self, tab_id: str, **settings: object) -> None:
         cmd = proto.ConfigCommand(
@@ -314,6 +335,8 @@ class Console:
         if result.name is proto.CommandName.LEASE and tab is not None and result.accepted:
             take = result.command.action is proto.LeaseAction.TAKE
             tab.token = result.reply.token if take else None
+            if take:
+                tab.panel.request_preview()  # the backend previews this tab's steps
         if result.accepted:
             return  # accepted commands do not nag
         if (
@@ -458,6 +481,7 @@ class Console:
             tab.panel.update_fast(status, state, consoles)
             if slow:
                 tab.panel.update_slow(status, state)
+                tab.panel.show_preview(self.bus.preview, state)
                 tab.panel.show_jfa_status(self.jfa_overlay.status.value, self.jfa_overlay.detail)
             if plot:
                 tab.panel.update_plots()

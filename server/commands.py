@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -66,6 +67,9 @@ GATE_CODES: dict[GateCode, RejectCode] = {
     GateCode.VIOLATION: RejectCode.GATE_VIOLATION,
 }
 """The wire's rejection code of each gate verdict."""
+
+PREVIEW_PERIOD_S = 0.25
+"""The gate preview is evaluated and published this often [s] (wall clock): 4 Hz."""
 
 _LOGGED_INTERNAL_ERRORS = 20
 """Full tracebacks are logged for this many internal errors, then one in a hundred."""
@@ -119,6 +123,10 @@ class CommandHandler:
         }
         self.preview_request: proto.PreviewCommand | None = None
         """The latest preview command of the holder (frame and steps the preview evaluates)."""
+        self.preview_period_s = PREVIEW_PERIOD_S
+        self._preview_due_s = -math.inf
+        self.publish_preview: Callable[[proto.GatePreview], None] | None = None
+        """Where :meth:`before_tick` sends each gate preview (the backend's publisher)."""
 
     # -- entry point ----------------------------------------------------------------------------
 
@@ -400,7 +408,51 @@ class CommandHandler:
         if bad := self._not_holder(cmd):
             return bad
         self.preview_request = cmd
+        self._preview_due_s = -math.inf  # the next tick previews the new steps
         return Reply.accept(cmd.seq)
+
+    def gate_preview(self) -> proto.GatePreview | None:
+        """What the gate would answer now to each jog button (call under the simulation
+        lock); None while motion is blocked (e-stop, preset, localization lost)."""
+        sim = self.sim
+        if self._motion_blocked(0, gated=False) is not None:
+            return None
+        req = self.preview_request
+        if req is not None and self.lease.holder != req.client:
+            req = self.preview_request = None  # the holder it was for is gone
+        frame = proto.JogFrame.WORLD if req is None else req.frame
+        pos, head = (
+            proto.PREVIEW_DEFAULT_STEPS if req is None else (req.position_step, req.heading_step)
+        )
+        threshold = sim.config.gate.w_threshold
+        start = time.perf_counter()
+        buttons = []
+        for spec in proto.JOG_BUTTONS:
+            delta = spec.delta(pos, head)
+            d = sim.judge_jog(spec.kind.value, frame.value, np.array(delta))
+            w = _finite(d.w_gate)
+            if not d.accepted:
+                code, reject = proto.PreviewCode.REFUSED, GATE_CODES.get(d.code, RejectCode.GATE)
+            elif w is not None and w < proto.PREVIEW_NEAR_RATIO * threshold:
+                code, reject = proto.PreviewCode.NEAR, None
+            else:
+                code, reject = proto.PreviewCode.ALLOWED, None
+            buttons.append(
+                proto.PreviewButton(
+                    label=spec.label, kind=spec.kind, delta=delta, accepted=d.accepted,
+                    w_predicted=w, code=code, reject=reject,
+                )
+            )  # fmt: skip
+        return proto.GatePreview(
+            t=sim.t_s,
+            frame=frame,
+            position_step=pos,
+            heading_step=head,
+            w_hold=_finite(sim.w_hold),
+            w_threshold=threshold,
+            compute_ms=(time.perf_counter() - start) * 1e3,
+            buttons=tuple(buttons),
+        )
 
     # -- called by the loop at each tick, under the simulation lock ------------------------------
 
@@ -415,6 +467,11 @@ class CommandHandler:
         preset = sim.preset
         if preset is not None and preset.state is PresetState.DONE:
             sim.stop_preset()
+        now = time.monotonic()
+        if self.publish_preview is not None and now >= self._preview_due_s:
+            self._preview_due_s = now + self.preview_period_s
+            if (preview := self.gate_preview()) is not None:
+                self.publish_preview(preview)
         held = self.deadman.due()
         if held is None:
             return events

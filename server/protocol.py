@@ -639,6 +639,48 @@ class PreviewCode(StrEnum):
     """The gate would refuse it (``reject`` says why)."""
 
 
+@dataclass(frozen=True)
+class JogButtonSpec:
+    """One of the console's jog buttons: its label and the unit delta it commands."""
+
+    label: str
+    kind: JogKind
+    axis: int
+    """Axis (0, 1, 2) of the jog frame."""
+    sign: int
+    """+1 or −1."""
+
+    def delta(self, position_step: float, heading_step: float) -> Vec3:
+        """The button's delta for these steps [m or rad]."""
+        out = [0.0, 0.0, 0.0]
+        out[self.axis] = self.sign * (
+            position_step if self.kind is JogKind.POSITION else heading_step
+        )
+        return (out[0], out[1], out[2])
+
+
+JOG_BUTTONS = (
+    JogButtonSpec("+X", JogKind.POSITION, 0, +1),
+    JogButtonSpec("-X", JogKind.POSITION, 0, -1),
+    JogButtonSpec("+Y", JogKind.POSITION, 1, +1),
+    JogButtonSpec("-Y", JogKind.POSITION, 1, -1),
+    JogButtonSpec("+Z", JogKind.POSITION, 2, +1),
+    JogButtonSpec("-Z", JogKind.POSITION, 2, -1),
+    JogButtonSpec("Pitch +", JogKind.HEADING, 0, +1),
+    JogButtonSpec("Pitch -", JogKind.HEADING, 0, -1),
+    JogButtonSpec("Yaw +", JogKind.HEADING, 1, +1),
+    JogButtonSpec("Yaw -", JogKind.HEADING, 1, -1),
+    JogButtonSpec("Turn +", JogKind.HEADING, 2, +1),
+    JogButtonSpec("Turn -", JogKind.HEADING, 2, -1),
+)
+"""The 12 jog buttons, in the console's order; the gate preview evaluates each of them. The
+heading buttons rotate the heading about the frame's x (pitch), y (yaw) and z (turn) axes; a
+turn moves a tilted heading about the world's vertical, and nothing in the capsule frame
+(whose z is the heading: the capsule's roll is not controlled)."""
+
+PREVIEW_DEFAULT_STEPS = (0.001, math.radians(5.0))
+"""Position [m] and heading [rad] steps the preview uses until the holder says its own."""
+
 PREVIEW_NEAR_RATIO = 1.2
 """A previewed jog whose predicted w is below this multiple of the threshold is "near"."""
 
@@ -1140,6 +1182,8 @@ __all__ = [
     "GatePreview",
     "FieldModelName",
     "JogCommand",
+    "JOG_BUTTONS",
+    "JogButtonSpec",
     "JogFrame",
     "JogKind",
     "NoticeKind",
@@ -1150,6 +1194,7 @@ __all__ = [
     "PresetAction",
     "PresetCommand",
     "PresetState",
+    "PREVIEW_DEFAULT_STEPS",
     "PREVIEW_NEAR_RATIO",
     "PreviewButton",
     "PreviewCode",

@@ -219,3 +219,57 @@ def test_screenshot_for_the_readme(page: Any, stack: Stack, tmp_path: Path) -> N
     assert out.stat().st_size > 50_000
     (h.ROOT / "assets" / "console.png").write_bytes(out.read_bytes())
     go_home(page, stack)
+
+
+def _preview_codes(page: Any) -> dict[str, str]:
+    """The gate preview's verdict per jog button, as the page shows it."""
+    spans = page.locator("#magcap-preview span[data-label]")
+    return {
+        spans.nth(i).get_attribute("data-label"): spans.nth(i).get_attribute("data-code")
+        for i in range(spans.count())
+    }
+
+
+def test_the_gate_preview_marks_the_buttons_before_a_click(page: Any, stack: Stack) -> None:
+    """With the threshold just above the current target's predicted w, the buttons that
+    would lower w show "would be refused" (and clicking one is refused); one that would raise
+    it shows allowed, and clicking it moves the target."""
+    go_home(page, stack)
+    s = stack.probe.state
+    assert s.w_hold is not None and s.w_threshold_max is not None
+    threshold = min(s.w_hold * 1.003, s.w_threshold_max)
+    h.open_tab(page, "Gate")
+    box = page.get_by_label("Threshold w", exact=True)
+    box.fill(f"{threshold:.4f}")
+    box.press("Enter")
+    stack.probe.wait_state(
+        lambda st: abs(st.w_threshold - threshold) < 1e-3, "the new threshold", timeout_s=10.0
+    )
+    h.open_tab(page, "Drive")
+    codes = h.wait_for(
+        lambda: (c := _preview_codes(page)) and "refused" in c.values() and c,
+        "a button marked would be refused",
+        timeout_s=15.0,
+    )
+    assert len(codes) == 12, codes
+    assert "would be refused" in page.locator("#magcap-preview").text_content()
+    refused = next(label for label, code in codes.items() if code == "refused")
+    before = stack.probe.state.target_position
+    h.button(page, refused).click(force=True)
+    page.locator(".mantine-Notification-root", has_text=f"Refused: jog {refused}").wait_for()
+    assert stack.probe.state.target_position == before
+    allowed = [label for label, code in codes.items() if code in ("ok", "near")]
+    assert allowed, codes
+    target = (stack.probe.state.target_position, stack.probe.state.target_heading)
+    h.button(page, allowed[0]).click(force=True)
+    stack.probe.wait_state(
+        lambda st: (st.target_position, st.target_heading) != target,
+        f"the allowed jog {allowed[0]} to move the target",
+        timeout_s=10.0,
+    )
+    h.open_tab(page, "Gate")
+    box.fill(f"{2.0:.1f}")
+    box.press("Enter")
+    stack.probe.wait_state(lambda st: st.w_threshold == 2.0, "the default threshold back")
+    h.open_tab(page, "Drive")
+    go_home(page, stack)

@@ -250,13 +250,14 @@ def test_a_preset_that_would_cross_the_threshold_is_refused_at_start(op: Client)
     hover's w it is refused before it starts, with the time, position and w of its first
     offending point; at the default threshold it runs."""
     go_home(op)
-    s = op.latest()
+    s = settle(op, 10.0)  # the current target's predicted way has ended: the basis is home
     assert op.cmd("config", w_threshold=0.8 * s.w_hold).accepted
     try:
         refused = op.cmd("preset", action="start", name="heading")
         assert not refused.accepted and refused.code == C.GATE, refused
         t = float(refused.reason.split("t = ")[1].split(" s")[0])
-        assert 0.0 < t < 20.0 and "position [" in refused.reason and ", w " in refused.reason
+        assert 0.0 < t < 20.0, refused.reason
+        assert "position [" in refused.reason and ", w " in refused.reason
         assert op.latest().preset is None
     finally:
         assert op.cmd("config", w_threshold=s.w_threshold).accepted

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from server import protocol as proto
 from server.commands import CommandHandler
@@ -246,3 +249,43 @@ def test_the_gate_is_switched_off_only_from_the_backend_command_line(parts, sim)
         assert sim.config.gate.w_threshold == 0.0
     finally:
         sim.reconfigure(gate=gate)
+
+
+in_range = st.fixed_dictionaries(
+    {},
+    optional={
+        "localization_hz": st.floats(1.0, 500.0),
+        "noise_std_m": st.floats(0.0, 0.01),
+        "weights": st.lists(st.floats(1e-3, 1e3), min_size=6, max_size=6),
+        "r": st.floats(math.radians(1.0), math.radians(180.0)),
+        "heading_damping": st.floats(0.0, 10.0),
+        "field_model": st.sampled_from(["dipole", "cylinder", "distorted"]),
+    },
+).filter(bool)
+
+
+@settings(
+    max_examples=12,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(changes=in_range)
+def test_every_in_range_setting_keeps_the_loop_running(parts, sim, changes) -> None:
+    """Random settings inside the documented ranges are accepted, and the loop then runs for
+    2 s without an exception (which would engage the e-stop)."""
+    handler, clock = parts
+    clock.t += 10.0  # a fresh flood bucket
+    original = sim.config
+    try:
+        reply = send(handler, "config", **changes)
+        assert reply.accepted, (changes, reply)
+        for _ in range(50):
+            sim.step_control()  # raises on a setting the controller cannot run with
+            assert not sim.estop
+        assert all(math.isfinite(x) for x in sim.q_rad)
+    finally:
+        sim.reconfigure(
+            sensor=original.sensor, controller=original.controller, field_model=original.field_model
+        )
+        sim.controller.reconfigure(weights=original.controller.weights)

@@ -57,6 +57,7 @@ def example_state(seq: int = 1) -> proto.State:
         lease="console-1",
         q_lower=(-6.28,) * 6,
         q_upper=(6.28,) * 6,
+        control_rate_hz=25.0,
     )
 
 
