@@ -189,6 +189,46 @@ def _bounded(v, r):
     return v
 
 
+_EPS = float(np.finfo(np.float64).eps)
+
+
+@njit(cache=True)
+def _one_sided_jacobi(M):
+    """(W, Q): W = M Q with orthogonal columns, Q orthogonal (Hestenes' one-sided Jacobi)."""
+    W = M.copy()
+    k = M.shape[1]
+    Q = np.eye(k)
+    for _ in range(40):
+        rotated = False
+        for p in range(k - 1):
+            for q in range(p + 1, k):
+                alpha = beta = gamma = 0.0
+                for r in range(W.shape[0]):
+                    alpha += W[r, p] * W[r, p]
+                    beta += W[r, q] * W[r, q]
+                    gamma += W[r, p] * W[r, q]
+                if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = 1.0 / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                if zeta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                sn = c * t
+                for r in range(W.shape[0]):
+                    wp, wq = W[r, p], W[r, q]
+                    W[r, p] = c * wp - sn * wq
+                    W[r, q] = sn * wp + c * wq
+                for r in range(k):
+                    vp, vq = Q[r, p], Q[r, q]
+                    Q[r, p] = c * vp - sn * vq
+                    Q[r, q] = sn * vp + c * vq
+        if not rotated:
+            break
+    return W, Q
+
+
 #: Singular values below this fraction of the largest are not resolved by the eigenvalues of
 #: a Gram matrix (their rounding is ≈ sqrt(eps)): such rare steps go to LAPACK's SVD.
 RESOLVED = 1e-6
@@ -204,10 +244,10 @@ def _lapack(A, B, b, c, r, rank_rtol, damping):
 @njit(cache=True)
 def solve_small(A, B, b, c, r, rank_rtol, damping):
     """:func:`sim.controller.lsq_kernel.solve_core` for B of 3 rows and 6 columns (the
-    controller's case), without LAPACK: B's SVD from the eigen-decomposition of B Bᵀ and the
-    subproblem's from (AN)ᵀAN (both 3×3, :func:`sym_eig3`), null(B) completed by
-    Gram–Schmidt. The solution does not depend on the bases chosen; ``tests`` bind the two.
-    Near a rank loss (below :data:`RESOLVED`) the step is LAPACK's, as in ``solve_core``.
+    controller's case), without LAPACK: B's SVD from the eigen-decomposition of B Bᵀ
+    (:func:`sym_eig3`), null(B) completed by Gram–Schmidt, AN's SVD by one-sided Jacobi. The
+    solution does not depend on the bases chosen; ``tests`` bind the two. When B nears a rank
+    loss (σ below :data:`RESOLVED` of the largest) the step is LAPACK's, as in ``solve_core``.
 
     Returns (v, status, σ(B), U, V_p): the status codes of ``lsq_kernel``, B = U diag(σ) V_p.
     """
@@ -291,25 +331,24 @@ def solve_small(A, B, b, c, r, rank_rtol, damping):
             for k in range(n):
                 acc += A[i, k] * Vp[j, k]
             d[i] -= acc * z[j]
-    H = np.empty((kdim, kdim))
-    mtd = np.empty(kdim)
+    # AN's SVD by one-sided Jacobi (Hestenes): the columns of W = AN·Q are orthogonal, their
+    # norms are σ, and W's column i is σ_i times AN's left singular vector: g_i = W_iᵀd. Small
+    # σ keep their relative accuracy (no Gram matrix), so the cut is LAPACK's.
+    W, Q = _one_sided_jacobi(M)
+    sig = np.empty(kdim)
     for i in range(kdim):
-        mtd[i] = M[0, i] * d[0] + M[1, i] * d[1] + M[2, i] * d[2]
-        for j in range(kdim):
-            H[i, j] = M[0, i] * M[0, j] + M[1, i] * M[1, j] + M[2, i] * M[2, j]
-    mu_h, Q = sym_eig3(H)
-    sig0 = math.sqrt(max(mu_h[0], 0.0))
-    if math.sqrt(max(mu_h[kdim - 1], 0.0)) < RESOLVED * sig0:
-        return _lapack(A, B, b, c, r, rank_rtol, damping)
+        sig[i] = math.sqrt(W[0, i] * W[0, i] + W[1, i] * W[1, i] + W[2, i] * W[2, i])
+    order = np.argsort(-sig)
+    sig, W, Q = sig[order], W[:, order], Q[:, order]
+    cut = 3.0 * _EPS * sig[0]
     lam = np.full(kdim, damping)
     g = np.zeros(kdim)
     y_free = np.zeros(kdim)
     for i in range(kdim):
-        si = math.sqrt(max(mu_h[i], 0.0))
-        if si > 1e-10 * sig0:  # eigenvalues carry rounding of order eps·σ0²: cut sooner
-            lam[i] += mu_h[i]
-            g[i] = Q[0, i] * mtd[0] + Q[1, i] * mtd[1] + Q[2, i] * mtd[2]
-            y_free[i] = g[i] / lam[i] if lam[i] > 0.0 else 0.0
+        if sig[i] > cut:
+            lam[i] += sig[i] * sig[i]
+            g[i] = W[0, i] * d[0] + W[1, i] * d[1] + W[2, i] * d[2]
+            y_free[i] = g[i] / lam[i]
     if np.dot(y_free, y_free) <= rho_sq:
         y, status = y_free, UNCONSTRAINED
     else:

@@ -53,6 +53,9 @@ def test_the_small_solver_is_the_controller_kernel(damping) -> None:
         b = rng.normal(size=(3, 6)) * rng.uniform(0.1, 10.0)
         if i % 10 == 0:
             b[2] = b[0] * 2.0  # rank 2
+        if i % 7 == 0:  # a joint that moves neither force nor heading (wrist 3 on the axis)
+            a[:, 5] = 0.0
+            b[:, 5] = 0.0
         h = rng.normal(size=3) * rng.uniform(1e-3, 1.0)
         c = rng.normal(size=3) * rng.uniform(1e-3, 1.0)
         r = rng.uniform(1e-3, 2.0)
