@@ -316,19 +316,28 @@ def predict_holding_configuration(
     max_ticks: int = 400,
 ) -> PathPrediction:
     """The configuration the controller settles at holding the capsule at ``target_m``
-    (capsule placed there at once). ``controller`` defaults to one with default settings."""
-    ctl = controller or _default_controller(arm, params)
-    return predict_path(ctl, q_rad, target_m, target_m, heading, max_ticks=max_ticks)
+    (capsule placed there at once), through the compiled loop. ``controller`` defaults to one
+    with default settings."""
+    predictor = _default_predictor(arm, params)
+    ctl = controller or predictor.controller
+    return predictor.compiled.predict_path(
+        ctl, q_rad, target_m, target_m, heading,
+        capsule_speed_m_s=GateLimits.capsule_speed_m_s, max_ticks=max_ticks,
+    )  # fmt: skip
 
 
-_DEFAULT_CONTROLLERS: dict[tuple[int, int], CapsuleController] = {}
+_DEFAULT_PREDICTORS: dict[tuple[int, int], Predictor] = {}
 
 
-def _default_controller(arm: ArmMagnet, params: Params) -> CapsuleController:
+def _default_predictor(arm: ArmMagnet, params: Params) -> Predictor:
     key = (id(arm), id(params))
-    if key not in _DEFAULT_CONTROLLERS:
-        _DEFAULT_CONTROLLERS[key] = CapsuleController(arm, params)
-    return _DEFAULT_CONTROLLERS[key]
+    if key not in _DEFAULT_PREDICTORS:
+        from sim.gate_kernel import CompiledPredictor  # it imports this module
+
+        _DEFAULT_PREDICTORS[key] = Predictor(
+            CapsuleController(arm, params), CompiledPredictor(arm, params)
+        )
+    return _DEFAULT_PREDICTORS[key]
 
 
 # --------------------------------------------------------------------------------------------
