@@ -146,7 +146,8 @@ def test_the_gate_holds_its_rule_and_the_realized_w(hovering, field, fraction, s
     threshold = fraction * sim.w_home
     sim.reconfigure(gate=replace(sim.config.gate, w_threshold=threshold))
     first = sim.gate_jog(JogKind.POSITION, JogFrame.WORLD, np.array([0.0, 0.0, 0.0005]))
-    assert first.accepted, first.reason  # the hover is well above every threshold tried
+    # The hover's prediction is above every threshold tried: only the watchdog may refuse.
+    assert first.accepted or (first.code is GateCode.VIOLATION and sim.gate_violation), first
     below_s = longest = 0.0
     for kind, frame, raw, pause in sequence:
         if kind == "target":

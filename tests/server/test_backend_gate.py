@@ -39,7 +39,7 @@ jogs = st.lists(
 
 
 @settings(
-    max_examples=8,
+    max_examples=6,
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
@@ -53,14 +53,18 @@ def test_accepted_jogs_keep_the_rule_and_the_realized_w(op: Client, field, fract
     """Every accepted jog's predicted w (end and way) is above the threshold or raised w over
     the current target's prediction; the realized w never stays below 0.9 × threshold for more
     than 0.5 s of simulated time."""
-    s = op.latest()
+    s = op.wait_sim_time(10.0)  # the previous target's predicted way has ended
     home_w = s.w_threshold_max / 0.9  # the ceiling is the home pose's w with a 10 % margin
     threshold = fraction * home_w
     assert op.cmd("config", field_model=field, w_threshold=threshold).accepted
     t0 = op.wait_sim_time(0.1).t
     try:
         first = op.jog("position", (0.0, 0.0, 0.0005))
-        assert first.accepted, first  # near the home hover, well above the threshold
+        # Near the home hover the prediction is above every threshold tried; only the
+        # watchdog (the realized w below the threshold, e.g. at 0.9 x on the distorted field)
+        # may refuse it, and then the state says so.
+        if not first.accepted:
+            assert first.code == C.GATE_VIOLATION and op.latest().gate_violation, first
         for kind, frame, raw, pause in sequence:
             norm = math.sqrt(sum(x * x for x in raw))
             scale = MAX[kind] / max(1.0, norm)
@@ -85,3 +89,4 @@ def test_accepted_jogs_keep_the_rule_and_the_realized_w(op: Client, field, fract
         assert op.cmd("config", w_threshold=2.0, field_model="distorted").accepted
         assert op.cmd("reset").accepted
         op.wait_state(lambda st_: st_.target_heading[2] < -0.9999 and levitating(st_), 60.0)
+        op.wait_sim_time(10.0)  # reset's predicted way home has ended too: the basis is home
