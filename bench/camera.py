@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import re
-import socket
 import statistics
 import subprocess
 import sys
@@ -30,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
+from bench.timing import free_port, percentile
 from server import protocol as proto
 from server.zenoh_config import client_config
 
@@ -59,36 +59,6 @@ _LOOP_LINE = re.compile(
     r"loop stopped: .*?(?:tick|step) (?P<p50>[\d.]+) ms p50 / (?P<p99>[\d.]+) ms p99, "
     r"max drift (?P<drift>[\d.]+) ms"
 )
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def _percentile(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
-
-
-KEYS = {
-    "camera_load_avg_1min": "the 1-minute load average when the group started (context)",
-    "camera_render_ms_p50": "one 160 × 160 stomach frame + coverage update, in process [ms]",
-    "camera_render_ms_p90": "the same, 90th percentile [ms]",
-    "camera_frame_ms_p50": "of which the frame (rays, shading) [ms]",
-    "camera_visible_ms_p50": "of which the visible faces and coverage update [ms]",
-    "camera_jpeg_ms_p50": "JPEG encoding of a frame [ms]",
-    "camera_hz": "distinct camera frames per second at a subscriber (backend with its camera)",
-    "state_hz_camera_off": "state samples per second at a subscriber, camera off",
-    "state_hz_camera_on": "the same in the same run, camera on",
-    "tick_ms_p50_camera_off": "the loop's median control-tick cost, camera off [ms]",
-    "tick_ms_p50_camera_on": "the same, camera on [ms]",
-    "tick_ms_p99_camera_off": "the loop's 99th-percentile tick cost, camera off [ms]",
-    "tick_ms_p99_camera_on": "the same, camera on [ms]",
-    "max_drift_ms_camera_off": "the loop's largest lag behind real time, camera off [ms]",
-    "max_drift_ms_camera_on": "the same, camera on [ms]",
-}
 
 
 def render_figures() -> dict[str, float]:
@@ -126,7 +96,7 @@ def render_figures() -> dict[str, float]:
     total = [a + b for a, b in zip(frame_ms, visible_ms, strict=True)]
     return {
         "camera_render_ms_p50": statistics.median(total),
-        "camera_render_ms_p90": _percentile(total, 0.9),
+        "camera_render_ms_p90": percentile(total, 0.9),
         "camera_frame_ms_p50": statistics.median(frame_ms),
         "camera_visible_ms_p50": statistics.median(visible_ms),
         "camera_jpeg_ms_p50": statistics.median(jpeg_ms),
@@ -135,7 +105,7 @@ def render_figures() -> dict[str, float]:
 
 def _live(camera: bool) -> dict[str, float]:
     """One real-time backend (with or without its camera) measured from a subscriber."""
-    port = _free_port()
+    port = free_port()
     log = tempfile.NamedTemporaryFile(  # noqa: SIM115 - the backend writes it until the end
         prefix="bench-camera-", suffix=".log", delete=False
     )

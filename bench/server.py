@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import zenoh
 
+from bench.timing import free_port, percentile
 from server import protocol as proto
 from server.zenoh_config import client_config
 
@@ -33,17 +33,6 @@ JOGS = 300
 JOG_HZ = 25.0
 STATE_WINDOW_S = 5.0
 FLOOD_HZ = 1500.0
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def _percentile(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
 
 
 def _round_trip_ms(session: zenoh.Session, key: str, payload: bytes) -> tuple[float, proto.Reply]:
@@ -102,7 +91,7 @@ def run() -> dict[str, object]:
     ``server_error`` (the other phases still report)."""
     out: dict[str, object] = dict.fromkeys(KEYS)
     errors: list[str] = []
-    port = _free_port()
+    port = free_port()
     log = tempfile.NamedTemporaryFile(  # noqa: SIM115 - the backend writes it until the end
         prefix="bench-server-", suffix=".log", delete=False
     )
@@ -175,7 +164,7 @@ def _jog_round_trips(session: zenoh.Session) -> dict[str, float]:
         raise RuntimeError(f"only {len(acks)} of {JOGS} jogs were accepted")
     return {
         "cmd_ack_ms_p50": statistics.median(acks),
-        "cmd_ack_ms_p99": _percentile(acks, 0.99),
+        "cmd_ack_ms_p99": percentile(acks, 0.99),
         "cmd_ack_rejected_ms_p50": statistics.median(refused),
         "cmd_acks_measured": len(acks),
     }
