@@ -121,8 +121,10 @@ class Client:
             if token
             else None
         )
-        self.states: deque[tuple[float, proto.State]] = deque(maxlen=keep)
-        self.events: deque[proto.Event] = deque(maxlen=keep)
+        # Zenoh's callback thread appends while the test reads: both go through the lock, and
+        # readers get a copy (iterating a deque another thread appends to raises).
+        self._states: deque[tuple[float, proto.State]] = deque(maxlen=keep)
+        self._events: deque[proto.Event] = deque(maxlen=keep)
         self._lock = threading.Lock()
         self._subs = [
             self.session.declare_subscriber(proto.KEY_STATE, self._on_state),
@@ -142,15 +144,31 @@ class Client:
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         state = proto.decode_state(sample.payload)
-        self.states.append((time.monotonic(), state))
+        with self._lock:
+            self._states.append((time.monotonic(), state))
 
     def _on_event(self, sample: zenoh.Sample) -> None:
-        self.events.append(proto.decode_event(sample.payload))
+        event = proto.decode_event(sample.payload)
+        with self._lock:
+            self._events.append(event)
+
+    @property
+    def states(self) -> list[tuple[float, proto.State]]:
+        """A copy of the received states as ``(monotonic arrival [s], State)``, oldest first."""
+        with self._lock:
+            return list(self._states)
+
+    @property
+    def events(self) -> list[proto.Event]:
+        """A copy of the received events, oldest first."""
+        with self._lock:
+            return list(self._events)
 
     # -- state ----------------------------------------------------------------------------------
 
     def latest(self) -> proto.State | None:
-        return self.states[-1][1] if self.states else None
+        with self._lock:
+            return self._states[-1][1] if self._states else None
 
     def wait_state(self, predicate: Callable[[proto.State], Any], timeout_s: float = 15.0):
         def check() -> proto.State | None:
