@@ -137,6 +137,8 @@ class Bus:
         """State or event samples that failed to decode (logged once each kind)."""
         self.state_arrived = threading.Event()
         """Set at each state sample; the UI loop waits on it and clears it."""
+        self.preview: proto.GatePreview | None = None
+        """The latest gate preview (``magcap/gate/preview``), None before the first."""
 
     # ---------------------------------------------------------------------------------------
     # Life cycle
@@ -149,6 +151,7 @@ class Bus:
         self._declared += [
             session.declare_subscriber(proto.KEY_STATE, self._on_state_sample),
             session.declare_subscriber(proto.KEY_EVENTS, self._on_event_sample),
+            session.declare_subscriber(proto.KEY_GATE_PREVIEW, self._on_preview_sample),
             live.declare_subscriber(proto.KEY_ALIVE_SIM, self._on_sim_token, history=True),
             live.declare_subscriber(proto.KEY_ALIVE_CLIENTS, self._on_client_token, history=True),
         ]
@@ -250,6 +253,12 @@ class Bus:
             return
         for listener in self._event_listeners:
             listener(event)
+
+    def _on_preview_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            self.preview = proto.decode_preview(sample.payload)
+        except proto.ProtocolError as exc:
+            self._bad_sample("preview", exc)
 
     def _bad_sample(self, kind: str, exc: proto.ProtocolError) -> None:
         self.bad_samples += 1

@@ -1,7 +1,9 @@
 """The console: glue between the bus (Zenoh), the shared 3D scene and one panel per browser tab.
 
 - Each browser tab is its own client on the bus, ``<console-id>.<n>``, with its own liveliness
-  token: it takes the lease or watches, independently of the other tabs.
+  token: it takes the lease or watches, independently of the other tabs. A tab that takes the
+  lease keeps the lease token of the reply (per tab, in this process only) and sends it with
+  each of its lease-gated commands.
 - One UI thread applies the latest state to the scene and the panels at ``ui_hz`` (it wakes
   on each new state, so a change reaches the page within one state period plus one tick),
   with slower readouts (``slow_hz``) and plots (``plot_hz``).
@@ -49,6 +51,9 @@ class Tab:
     panel: Panel
     pending: dict[int, str] = field(default_factory=dict)
     """What each of its commands in flight was (seq → description), for the refusal text."""
+    token: str | None = None
+    """The lease token this tab's ``take`` returned (one per tab, never shown or shared):
+    every lease-gated command of the tab carries it."""
 
 
 class Console:
@@ -129,10 +134,13 @@ class Console:
             return
         with self._holds_lock:
             self._holds.pop(tab.tab_id, None)
-        state = self.bus.state
-        if state is not None and state.lease == tab.tab_id:
+        if tab.token is not None:
             # Hand the lease back at once rather than leaving it to the token's disappearance.
-            self.bus.send(proto.LeaseCommand(client=tab.tab_id, action=proto.LeaseAction.RELEASE))
+            self.bus.send(
+                proto.LeaseCommand(
+                    client=tab.tab_id, action=proto.LeaseAction.RELEASE, token=tab.token
+                )
+            )
         self.bus.undeclare_client(tab.tab_id)
         log.info("tab %s disconnected", tab.tab_id)
 
@@ -160,15 +168,26 @@ class Console:
             tab.pending[seq] = what
         self.bus.send(command, lambda r: self._on_result(tab_id, what, r), expires_s=expires_s)
 
+    def token_of(self, tab_id: str) -> str | None:
+        """The lease token of a tab (None when it holds no lease)."""
+        tab = self._tab(tab_id)
+        return None if tab is None else tab.token
+
     def take_lease(self, tab_id: str) -> None:
         cmd = proto.LeaseCommand(
-            client=tab_id, action=proto.LeaseAction.TAKE, seq=self.bus.next_seq()
+            client=tab_id,
+            action=proto.LeaseAction.TAKE,
+            seq=self.bus.next_seq(),
+            token=self.token_of(tab_id),
         )
         self._send(tab_id, cmd, "take control")
 
     def release_lease(self, tab_id: str) -> None:
         cmd = proto.LeaseCommand(
-            client=tab_id, action=proto.LeaseAction.RELEASE, seq=self.bus.next_seq()
+            client=tab_id,
+            action=proto.LeaseAction.RELEASE,
+            seq=self.bus.next_seq(),
+            token=self.token_of(tab_id),
         )
         self._send(tab_id, cmd, "release")
 
@@ -176,12 +195,16 @@ class Console:
         self._send(tab_id, proto.EstopCommand(client=tab_id, seq=self.bus.next_seq()), "E-STOP")
 
     def reset(self, tab_id: str) -> None:
-        self._send(tab_id, proto.ResetCommand(client=tab_id, seq=self.bus.next_seq()), "reset")
+        cmd = proto.ResetCommand(
+            client=tab_id, seq=self.bus.next_seq(), token=self.token_of(tab_id)
+        )
+        self._send(tab_id, cmd, "reset")
 
     def jog(self, tab_id: str, button: jog.JogButton, step: float, frame: proto.JogFrame) -> None:
         cmd = proto.JogCommand(
             client=tab_id,
             seq=self.bus.next_seq(),
+            token=self.token_of(tab_id),
             kind=button.kind,
             frame=frame,
             delta=button.delta(step),
@@ -210,12 +233,17 @@ class Console:
                 del self._holds[tab_id]
 
     def _send_held(self, tab_id: str, hold: jog.ActiveHold) -> None:
+        state = self.bus.state
+        rate = None if state is None else state.control_rate_hz
+        if not rate:
+            return  # the backend has not said its control rate: no held delta to send
         cmd = proto.JogCommand(
             client=tab_id,
             seq=self.bus.next_seq(),
+            token=self.token_of(tab_id),
             kind=hold.button.kind,
             frame=hold.frame,
-            delta=jog.held_delta(hold.button, hold.step),
+            delta=jog.held_delta(hold.button, hold.step, rate),
             hold=True,
         )
         # A refresh that waited past the dead-man's timeout is useless: the bus drops it.
@@ -231,11 +259,36 @@ class Console:
                     self._send_held(tab_id, hold)
 
     def preset(self, tab_id: str, action: proto.PresetAction, name: str | None) -> None:
-        cmd = proto.PresetCommand(client=tab_id, seq=self.bus.next_seq(), action=action, name=name)
+        cmd = proto.PresetCommand(
+            client=tab_id,
+            seq=self.bus.next_seq(),
+            token=self.token_of(tab_id),
+            action=action,
+            name=name,
+        )
         self._send(tab_id, cmd, f"preset {action.value}" + (f" {name}" if name else ""))
 
+    def preview(
+        self, tab_id: str, frame: proto.JogFrame, position_step: float, heading_step: float
+    ) -> None:
+        """Ask the backend to preview the jog buttons at these steps (the holder's tab)."""
+        token = self.token_of(tab_id)
+        if token is None:
+            return
+        cmd = proto.PreviewCommand(
+            client=tab_id,
+            seq=self.bus.next_seq(),
+            token=token,
+            frame=frame,
+            position_step=position_step,
+            heading_step=heading_step,
+        )
+        self._send(tab_id, cmd, "gate preview")
+
     def config(self, tab_id: str, **settings: object) -> None:
-        cmd = proto.ConfigCommand(client=tab_id, seq=self.bus.next_seq(), **settings)
+        cmd = proto.ConfigCommand(
+            client=tab_id, seq=self.bus.next_seq(), token=self.token_of(tab_id), **settings
+        )
         self._send(tab_id, cmd, "settings " + ", ".join(settings))
 
     def set_display(self, field_lines: bool, forces: bool) -> None:
@@ -262,6 +315,7 @@ class Console:
         cmd = proto.TargetCommand(
             client=tab_id,
             seq=self.bus.next_seq(),
+            token=self.token_of(tab_id),
             position=proto.vec3(position),
             heading=proto.vec3(heading / np.linalg.norm(heading)),
         )
@@ -278,6 +332,11 @@ class Console:
             tab.pending.pop(seq, None)
         if result.name is proto.CommandName.TARGET:
             self.scene.release_target(result.accepted)
+        if result.name is proto.CommandName.LEASE and tab is not None and result.accepted:
+            take = result.command.action is proto.LeaseAction.TAKE
+            tab.token = result.reply.token if take else None
+            if take:
+                tab.panel.request_preview()  # the backend previews this tab's steps
         if result.accepted:
             return  # accepted commands do not nag
         if (
@@ -422,6 +481,7 @@ class Console:
             tab.panel.update_fast(status, state, consoles)
             if slow:
                 tab.panel.update_slow(status, state)
+                tab.panel.show_preview(self.bus.preview, state)
                 tab.panel.show_jfa_status(self.jfa_overlay.status.value, self.jfa_overlay.detail)
             if plot:
                 tab.panel.update_plots()

@@ -35,8 +35,6 @@ HOLD_GAP_S = 0.6
 """Ticks further apart than this belong to different presses [s] (generous: see above)."""
 HOLD_GRACE_S = 0.45
 """A hold ends this long after the browser's latest tick [s], if no release came first."""
-CONTROL_RATE_HZ = 25.0
-"""The backend's control rate (the paper's), at which it repeats a held jog's delta [Hz]."""
 HOLD_STEPS_PER_S = 2.0
 """While held, a button moves this many of its steps per second."""
 
@@ -66,31 +64,23 @@ class JogButton:
         return proto.vec3(out)
 
 
-def _position(label: str, axis: int, sign: int) -> JogButton:
-    name = "xyz"[axis]
-    return JogButton(
-        label, proto.JogKind.POSITION, axis, sign, f"Move the target along {sign:+d}{name}"
+def _button(spec: proto.JogButtonSpec) -> JogButton:
+    name = "xyz"[spec.axis]
+    what = (
+        f"Move the target along {spec.sign:+d}{name}"
+        if spec.kind is proto.JogKind.POSITION
+        else f"Rotate the target heading about {'+' if spec.sign > 0 else '-'}{name}"
     )
+    return JogButton(spec.label, spec.kind, spec.axis, spec.sign, what)
 
 
-POSITION_BUTTONS = (
-    _position("+X", 0, +1),
-    _position("-X", 0, -1),
-    _position("+Y", 1, +1),
-    _position("-Y", 1, -1),
-    _position("+Z", 2, +1),
-    _position("-Z", 2, -1),
-)
-"""The position jog buttons, labelled exactly ``+X`` ... ``-Z``."""
+POSITION_BUTTONS = tuple(_button(b) for b in proto.JOG_BUTTONS if b.kind is proto.JogKind.POSITION)
+"""The position jog buttons, labelled exactly ``+X`` ... ``-Z`` (the protocol's list, which
+the backend's gate preview evaluates too)."""
 
-HEADING_BUTTONS = (
-    JogButton("Pitch +", proto.JogKind.HEADING, 0, +1, "Rotate the target heading about +x"),
-    JogButton("Pitch -", proto.JogKind.HEADING, 0, -1, "Rotate the target heading about -x"),
-    JogButton("Yaw +", proto.JogKind.HEADING, 1, +1, "Rotate the target heading about +y"),
-    JogButton("Yaw -", proto.JogKind.HEADING, 1, -1, "Rotate the target heading about -y"),
-)
-"""The heading jog buttons: pitch about the frame's x axis, yaw about its y axis (the capsule's
-roll, about its z axis, is not controlled)."""
+HEADING_BUTTONS = tuple(_button(b) for b in proto.JOG_BUTTONS if b.kind is proto.JogKind.HEADING)
+"""The heading jog buttons: pitch about the frame's x axis, yaw about its y axis, turn about
+its z axis (in the capsule frame z is the heading: the capsule's roll is not controlled)."""
 
 
 def step_si(kind: proto.JogKind, choice: str) -> float:
@@ -99,9 +89,10 @@ def step_si(kind: proto.JogKind, choice: str) -> float:
     return value * 1e-3 if kind is proto.JogKind.POSITION else math.radians(value)
 
 
-def held_delta(button: JogButton, step: float) -> proto.Vec3:
-    """The delta a held jog repeats at each control step, for ``step`` in SI units."""
-    return button.delta(step * HOLD_STEPS_PER_S / CONTROL_RATE_HZ)
+def held_delta(button: JogButton, step: float, control_rate_hz: float) -> proto.Vec3:
+    """The delta a held jog repeats at each control step, for ``step`` in SI units, at the
+    backend's control rate (``State.control_rate_hz``: the backend says it)."""
+    return button.delta(step * HOLD_STEPS_PER_S / control_rate_hz)
 
 
 @dataclass
@@ -154,7 +145,6 @@ class HoldTracker:
 
 
 __all__ = [
-    "CONTROL_RATE_HZ",
     "DEFAULT_HEADING_STEP_DEG",
     "DEFAULT_POSITION_STEP_MM",
     "HEADING_BUTTONS",

@@ -50,6 +50,13 @@ class GateZone(StrEnum):
     AT_GATE = "at the gate"
 
 
+PREVIEW_COLORS = {
+    proto.PreviewCode.ALLOWED: "green",
+    proto.PreviewCode.NEAR: "orange",
+    proto.PreviewCode.REFUSED: "red",
+}
+"""Jog button colours for the gate preview's verdicts."""
+
 ZONE_COLORS = {
     GateZone.COMFORTABLE: "#2f9e44",
     GateZone.NEAR: "#f08c00",
@@ -122,6 +129,9 @@ class PanelActions(Protocol):
     def end_hold(self, tab_id: str, button: jog.JogButton) -> None: ...
     def preset(self, tab_id: str, action: proto.PresetAction, name: str | None) -> None: ...
     def config(self, tab_id: str, **settings: object) -> None: ...
+    def preview(
+        self, tab_id: str, frame: proto.JogFrame, position_step: float, heading_step: float
+    ) -> None: ...
     def set_display(self, field_lines: bool, forces: bool) -> None: ...
     def set_jfa_map(self, visible: bool) -> None: ...
 
@@ -175,6 +185,7 @@ class Panel:
         self.error_history = error_history
         self.role = Role.OBSERVER
         self._holds: dict[str, jog.HoldTracker] = {}
+        self._marks: dict[str, tuple[str | None, str]] = {}
         self._dirty_settings: set[str] = set()
         self._threshold_dirty_until = 0.0
         self._settings_synced = False
@@ -251,10 +262,80 @@ class Panel:
                 self._add_jog_button(gui, button)
         gui.add_markdown(
             "Click to jog one step; hold to move continuously. Drag the green gizmo to set "
-            "a target."
+            "a target. Button colours are the gate's verdict before you click: green allowed, "
+            "orange near the gate, red would be refused (the predicted w is in each hint)."
         )
+        self.preview_html = gui.add_html('<span id="magcap-preview">preview: none</span>')
+        for handle in (self.jog_frame, self.position_step, self.heading_step):
+            handle.on_update(self._on_jog_settings)
         with gui.add_folder("Refused commands"):
             self.refusal_log = gui.add_markdown("none")
+
+    def _on_jog_settings(self, event: viser.GuiEvent) -> None:
+        if event.client is not None:
+            self.request_preview()
+
+    def request_preview(self) -> None:
+        """Tell the backend this tab's jog frame and steps, for its gate preview."""
+        self.actions.preview(
+            self.tab_id,
+            proto.JogFrame(self.jog_frame.value),
+            jog.step_si(proto.JogKind.POSITION, self.position_step.value),
+            jog.step_si(proto.JogKind.HEADING, self.heading_step.value),
+        )
+
+    def show_preview(self, preview: proto.GatePreview | None, s: proto.State | None) -> None:
+        """Mark each jog button with the gate's verdict on it (colour, and the predicted w in
+        its hint) when the preview is for this tab's frame and steps; plain otherwise."""
+        pos = jog.step_si(proto.JogKind.POSITION, self.position_step.value)
+        head = jog.step_si(proto.JogKind.HEADING, self.heading_step.value)
+        current = (
+            preview is not None
+            and preview.frame.value == self.jog_frame.value
+            and math.isclose(preview.position_step, pos, rel_tol=1e-9)
+            and math.isclose(preview.heading_step, head, rel_tol=1e-9)
+            and (s is None or s.preset is None)
+        )
+        verdicts = {b.label: b for b in preview.buttons} if current and preview else {}
+        spans = []
+        for button in (*jog.POSITION_BUTTONS, *jog.HEADING_BUTTONS):
+            handle = self.jog_buttons[button.label]
+            v = verdicts.get(button.label)
+            if v is None:
+                self._mark(handle, None, button.hint)
+                spans.append(f'<span data-label="{html.escape(button.label)}" data-code="none">')
+                continue
+            w = "" if v.w_predicted is None else f", predicted w {v.w_predicted:.3g}"
+            text = {
+                proto.PreviewCode.ALLOWED: f"allowed{w}",
+                proto.PreviewCode.NEAR: f"near the gate{w}",
+                proto.PreviewCode.REFUSED: f"would be refused ({v.reject}){w}",
+            }[v.code]
+            self._mark(handle, PREVIEW_COLORS[v.code], f"{button.hint} · {text}")
+            spans.append(
+                f'<span data-label="{html.escape(button.label)}" data-code="{v.code.value}" '
+                f'title="{html.escape(text)}">{html.escape(button.label)}: {html.escape(text)}'
+            )
+        refused = sum(1 for v in verdicts.values() if v.code is proto.PreviewCode.REFUSED)
+        head_text = (
+            f"preview: {len(verdicts) - refused} allowed, {refused} would be refused"
+            if verdicts
+            else "preview: none"
+        )
+        body = "".join(f"{x}</span><br>" for x in spans if verdicts)
+        content = (
+            f'<div id="magcap-preview" style="font-size:0.8em;padding:2px 12px">{head_text}'
+            f'<div style="display:none">{body}</div></div>'
+        )
+        if content != self.preview_html.content:
+            self.preview_html.content = content
+
+    def _mark(self, handle: viser.GuiButtonHandle, color: str | None, hint: str) -> None:
+        """Set a button's colour and hint, sending nothing when they are unchanged."""
+        if self._marks.get(handle.label) != (color, hint):
+            self._marks[handle.label] = (color, hint)
+            handle.color = color
+            handle.hint = hint
 
     def _add_jog_button(self, gui: viser.GuiApi, button: jog.JogButton) -> None:
         handle = gui.add_button(button.label, hint=button.hint)
@@ -583,6 +664,19 @@ class Panel:
             f"threshold {s.w_threshold:.3g} · {_badge(zone.value, ZONE_COLORS[zone])}"
             f"<br>{sacrificed}</div>"
         )
+        if s.w_threshold_min is not None and s.w_threshold_max is not None:
+            lo, hi = float(s.w_threshold_min), float(s.w_threshold_max)
+            if (self.threshold.min, self.threshold.max) != (lo, hi):
+                self.threshold.min, self.threshold.max = lo, hi
+                self.threshold.hint = (
+                    f"The gate refuses motions whose predicted w falls below this; between "
+                    f"{lo:.3g} (the backend's floor) and {hi:.3g} (the home pose's w with a "
+                    "margin)"
+                )
+        if s.gate_violation:
+            self.gate_html.content += _badge(
+                "gate violation: realized w below the threshold, target frozen", "#e03131"
+            )
         if time.monotonic() > self._threshold_dirty_until:
             self.threshold.value = round(float(s.w_threshold), 6)
 

@@ -4,12 +4,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 
-from bench import control, physics, server, ui
+from bench import control, gate, physics, server, ui
 
-GROUPS = {"physics": physics.run, "control": control.run, "server": server.run, "ui": ui.run}
+GROUPS = {
+    "physics": physics.run,
+    "control": control.run,
+    "gate": gate.run,
+    "server": server.run,
+    "ui": ui.run,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -20,6 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     figures: dict[str, object] = {
         "python": platform.python_version(),
         "machine": platform.machine(),
+        "load_avg_1min_at_start": os.getloadavg()[0],
     }
     for name in args.only or GROUPS:
         figures.update(GROUPS[name]())

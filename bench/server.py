@@ -7,7 +7,10 @@ Starts its own backend subprocess (real time, a free loopback port) and reports:
 - ``cmd_ack_rejected_ms_p50``: the same for a command refused before the gate [ms];
 - ``state_hz``: state samples per second at a subscriber, over 5 s;
 - ``state_hz_under_flood``: the same while another process floods bad commands (``flood_hz``
-  of them per second, sent without waiting for replies).
+  of them per second, sent without waiting for replies);
+- ``gate_preview_hz``: gate previews received per second on ``magcap/gate/preview`` (during the
+  state window and the flood), ``gate_preview_backend_ms_p50``: their compute time in the
+  backend [ms].
 
 ``python -m bench.server --flood PORT SECONDS RATE_HZ`` is the flooding process.
 """
@@ -106,7 +109,7 @@ def run() -> dict[str, float]:
         counter[0] += 1
 
     try:
-        token = session.liveliness().declare_token(proto.alive_client_key(CLIENT))
+        alive = session.liveliness().declare_token(proto.alive_client_key(CLIENT))
         subscriber = session.declare_subscriber(proto.KEY_STATE, on_state)
         deadline = time.monotonic() + 60.0
         while counter[0] == 0:
@@ -117,21 +120,31 @@ def run() -> dict[str, float]:
         _, reply = _round_trip_ms(session, proto.cmd_key("lease"), take)
         if not reply.accepted:
             raise RuntimeError(f"could not take the lease: {reply.reason}")
+        token = reply.token
+        previews: list[float] = []
+
+        def on_preview(sample: zenoh.Sample) -> None:
+            previews.append(proto.decode_preview(sample.payload).compute_ms)
+
+        preview_sub = session.declare_subscriber(proto.KEY_GATE_PREVIEW, on_preview)
         time.sleep(3.0)  # the capsule lifts off the floor and settles
 
         acks, refused = [], []
         for i in range(JOGS):
-            body = {"client": CLIENT, "seq": i, "kind": "position", "frame": "world",
-                    "delta": [0.0, 0.0, 0.0005 if i % 2 else -0.0005]}  # fmt: skip
+            dz = 0.0005 if i % 2 else -0.0005
+            body = {"client": CLIENT, "seq": i, "token": token, "kind": "position",
+                    "frame": "world", "delta": [0.0, 0.0, dz]}  # fmt: skip
             ms, reply = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(body).encode())
             if reply.accepted:
                 acks.append(ms)
-            other = dict(body, client="not-the-holder")
+            other = dict(body, client="not-the-holder", token=None)
             ms, _ = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(other).encode())
             refused.append(ms)
             time.sleep(1.0 / JOG_HZ)
 
         state_hz = _state_hz(counter, STATE_WINDOW_S)
+        t_preview0 = time.monotonic()
+        previews.clear()
 
         sent: list[int] = []
         flooder = threading.Thread(
@@ -141,7 +154,8 @@ def run() -> dict[str, float]:
         time.sleep(1.0)
         flooded_hz = _state_hz(counter, STATE_WINDOW_S)
         flooder.join()
-        del token, subscriber
+        preview_hz = len(previews) / max(1e-9, time.monotonic() - t_preview0)
+        del alive, subscriber, preview_sub
     finally:
         session.close()
         backend.terminate()
@@ -156,6 +170,8 @@ def run() -> dict[str, float]:
         "state_hz": state_hz,
         "state_hz_under_flood": flooded_hz,
         "flood_hz": sent[0] / (STATE_WINDOW_S + 1.5) if sent else 0.0,
+        "gate_preview_hz": preview_hz,
+        "gate_preview_backend_ms_p50": statistics.median(previews) if previews else None,
     }
 
 

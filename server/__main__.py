@@ -8,6 +8,7 @@ Examples::
     python -m server --record session.jsonl
     python -m server --replay session.jsonl
     python -m server --zenoh-config deploy.json5   # TLS, user/password, access control...
+    python -m server --w-threshold-min 5           # clients may not set the gate below 5
 
 Exit status: 0 after SIGINT/SIGTERM, 2 for bad arguments or files, 1 when Zenoh cannot start.
 """
@@ -26,6 +27,7 @@ from server.loop import Pacing
 from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
 from sim.errors import MagcapError
+from sim.gate import GateLimits
 from sim.plant.fields import FieldModel
 
 log = logging.getLogger("server")
@@ -67,6 +69,25 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         metavar="START:END",
         help="a localization outage over simulated seconds [START, END) (repeatable)",
     )
+    gate = parser.add_argument_group("gate")
+    gate.add_argument(
+        "--w-threshold-min",
+        type=float,
+        default=GateLimits.w_threshold_min,
+        metavar="X",
+        help=f"the lowest w threshold a client may set ({GateLimits.w_threshold_min:g}; > 0)",
+    )
+    gate.add_argument(
+        "--allow-gate-off",
+        action="store_true",
+        help="let clients set the threshold to 0 (the gate off); never from a client",
+    )
+    gate.add_argument(
+        "--w-threshold",
+        type=float,
+        default=GateLimits.w_threshold,
+        help=f"the threshold at start ({GateLimits.w_threshold:g})",
+    )
     safety = parser.add_argument_group("flood limiter")
     safety.add_argument(
         "--rate-limit", type=float, default=50.0, help="commands/s allowed per client (50)"
@@ -86,6 +107,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--record and --replay exclude each other")
     if not args.speed > 0:
         parser.error("--speed must be > 0")
+    if not (args.w_threshold_min > 0 or args.allow_gate_off):
+        parser.error("--w-threshold-min must be > 0 (a threshold of 0 takes --allow-gate-off)")
+    if not 0 <= args.w_threshold_min <= args.w_threshold:
+        parser.error("--w-threshold must lie at or above --w-threshold-min")
     return args
 
 
@@ -103,7 +128,9 @@ def _simulation(args: argparse.Namespace):
     from sim.simulation import Simulation, SimulationConfig
     from sim.warmup import warm_up
 
-    config = SimulationConfig(seed=args.seed)
+    floor = 0.0 if args.allow_gate_off else args.w_threshold_min
+    gate = replace(GateLimits(), w_threshold=args.w_threshold, w_threshold_min=floor)
+    config = SimulationConfig(seed=args.seed, gate=gate)
     if args.field:
         config = replace(config, field_model=FieldModel(args.field))
     sensor = {}

@@ -3,7 +3,8 @@
 :class:`Backend` owns one Zenoh session and declares:
 
 - ``magcap/alive/sim``: the backend's liveliness token;
-- publishers on ``magcap/state`` (the loop's samples) and ``magcap/events`` (every decision);
+- publishers on ``magcap/state`` (the loop's samples), ``magcap/events`` (every decision) and
+  ``magcap/gate/preview`` (the gate's verdict on each jog button, 4 Hz);
 - one queryable on ``magcap/cmd/**``: each query is judged by :class:`CommandHandler` in the
   Zenoh callback thread and answered before the callback returns (``with query``), the event
   published after the reply so that it never delays the acknowledgement;
@@ -79,6 +80,8 @@ class Backend:
         self.session = zenoh.open(config)
         self._state_pub = self.session.declare_publisher(proto.KEY_STATE)
         self._event_pub = self.session.declare_publisher(proto.KEY_EVENTS)
+        self._preview_pub = self.session.declare_publisher(proto.KEY_GATE_PREVIEW)
+        self.handler.publish_preview = self._publish_preview
         self._declared: list[Any] = []
 
     # -- lifecycle ------------------------------------------------------------------------------
@@ -167,6 +170,12 @@ class Backend:
         self._state_pub.put(payload)
         if self.recorder is not None:
             self.recorder.record(proto.KEY_STATE, payload)
+
+    def _publish_preview(self, preview: proto.GatePreview) -> None:
+        try:
+            self._preview_pub.put(proto.encode(preview))
+        except Exception:
+            log.warning("publishing the gate preview failed", exc_info=True)
 
     def _publish_events(self, events: list[proto.Event]) -> None:
         for event in events:

@@ -14,10 +14,13 @@ bad input and floods cost microseconds and never reach the simulation lock:
 
 Policies: jogs and targets are refused while a preset is active (running or paused: its
 reference drives the target), while the e-stop is engaged and while localization is lost. A
-preset is started only when none is active. ``reset`` clears the e-stop, stops any preset and
-sends the capsule back to the home pose (tank centre, pointing down) through the gate; when the
-gate refuses home, the capsule holds where it is. A finished preset is stopped by the loop one
-tick after it reports ``done``, so that jogs work again.
+preset is started only when none is active and the gate accepts its whole reference (refused
+with the time, position and w of the first bad point). ``reset`` clears the e-stop, stops any
+preset and sends the capsule home (tank centre, pointing down) on a way the gate accepts leg by
+leg (:meth:`sim.simulation.Simulation.reset`); when none passes, the capsule holds where it is.
+A finished preset is stopped by the loop one tick after it reports ``done``, so that jogs work
+again. ``config`` holds the threshold between the backend's floor and the home pose's w with a
+margin. The gate's own decisions (a watchdog violation, a preset paused) become events.
 
 The gate costs one to a few milliseconds; it runs in the Zenoh callback under the simulation lock
 (which commands get before the loop, see :mod:`server.simlock`), so an acknowledgement does not
@@ -29,6 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -44,8 +48,8 @@ from server.preset_factory import PresetFactory, UnknownPresetError
 from server.protocol import CommandName, Event, ProtocolError, RejectCode, Reply
 from server.ratelimit import ClientRateLimiter
 from server.simlock import SimLock
-from sim.errors import InvalidInputError
-from sim.gate import GateCode, GateDecision
+from sim.errors import InvalidInputError, OutOfRangeError
+from sim.gate import GateCode, GateDecision, GateNotice
 from sim.plant.fields import FieldModel
 from sim.scenario.presets import PresetState
 from sim.simulation import LocalizationStatus, Simulation
@@ -60,11 +64,12 @@ GATE_CODES: dict[GateCode, RejectCode] = {
     GateCode.JOINT_LIMIT: RejectCode.JOINT_LIMIT,
     GateCode.NO_SOLUTION: RejectCode.UNREACHABLE,
     GateCode.SINGULAR: RejectCode.GATE,
+    GateCode.VIOLATION: RejectCode.GATE_VIOLATION,
 }
 """The wire's rejection code of each gate verdict."""
 
-HOME_HEADING = (0.0, 0.0, -1.0)
-"""Heading of the home pose (pointing down); its position is the tank centre."""
+PREVIEW_PERIOD_S = 0.25
+"""The gate preview is evaluated and published this often [s] (wall clock): 4 Hz."""
 
 _LOGGED_INTERNAL_ERRORS = 20
 """Full tracebacks are logged for this many internal errors, then one in a hundred."""
@@ -76,28 +81,6 @@ class Outcome:
 
     reply: Reply
     event: Event
-
-
-class _Envelope(msgspec.Struct):
-    """Just the addressing fields of any payload (everything else ignored)."""
-
-    client: proto.ClientId | None = None
-    seq: proto.Seq | None = None
-
-
-_ENVELOPE = msgspec.json.Decoder(_Envelope)
-
-
-def _peek(payload: Any) -> tuple[int | None, str | None]:
-    """``(seq, client)`` of a payload when it is a JSON object that has them, else Nones."""
-    try:
-        data = payload.to_bytes() if hasattr(payload, "to_bytes") else payload
-        if not isinstance(data, bytes | bytearray) or len(data) > proto.MAX_PAYLOAD_BYTES:
-            return None, None
-        env = _ENVELOPE.decode(data)
-    except (msgspec.DecodeError, RecursionError, TypeError):
-        return None, None
-    return env.seq, env.client
 
 
 def _finite(x: float | None) -> float | None:
@@ -136,7 +119,14 @@ class CommandHandler:
             CommandName.RESET: self._reset,
             CommandName.CONFIG: self._config,
             CommandName.LEASE: self._lease,
+            CommandName.PREVIEW: self._preview,
         }
+        self.preview_request: proto.PreviewCommand | None = None
+        """The latest preview command of the holder (frame and steps the preview evaluates)."""
+        self.preview_period_s = PREVIEW_PERIOD_S
+        self._preview_due_s = -math.inf
+        self.publish_preview: Callable[[proto.GatePreview], None] | None = None
+        """Where :meth:`before_tick` sends each gate preview (the backend's publisher)."""
 
     # -- entry point ----------------------------------------------------------------------------
 
@@ -149,19 +139,31 @@ class CommandHandler:
             name = proto.command_from_key(key_expr)
             cmd = proto.decode_command(name, payload)
             client, seq = cmd.client, cmd.seq
-            if not self.limiter.allow(client):
+            if not self.limiter.allow(self._sender(cmd)):
                 reply = Reply.reject(seq, RejectCode.RATE_LIMITED, self.limiter.reason())
             else:
                 reply = self._dispatch[name](cmd)
         except ProtocolError as error:
             if error.seq is None and error.client is None and name is None:
-                error.seq, error.client = _peek(payload)  # unknown key: still echo the seq
+                error.seq, error.client = proto.peek(payload)  # unknown key: still echo the seq
             client = client or error.client
             reply = Reply.from_error(error)
         except Exception as error:  # a bug: reply, log, keep serving
             reply = self._internal(seq, error)
         self._count(reply)
         return Outcome(reply, Event.of(self.sim.t_s, name, client, reply))
+
+    def _sender(self, cmd: Any) -> str:
+        """The rate limiter's key for ``cmd``: one nobody else can spend.
+
+        The lease holder's commands (with the valid token) count against the token, which only
+        the holder knows; every other command counts against the id it claims. A flood in the
+        holder's name without its token therefore spends a bucket the holder never uses.
+        """
+        token = getattr(cmd, "token", None)
+        if self.lease.valid_token(token):
+            return f"token:{token}"
+        return f"id:{cmd.client}"
 
     def counts(self) -> dict[str, int]:
         """Replies so far by outcome (``accepted`` or the rejection code), for the logs."""
@@ -183,13 +185,14 @@ class CommandHandler:
 
     # -- shared checks --------------------------------------------------------------------------
 
-    def _not_holder(self, seq: int | None, client: str, *, gated: bool = False) -> Reply | None:
-        if self.lease.is_holder(client):
+    def _not_holder(self, cmd: Any, *, gated: bool = False) -> Reply | None:
+        """The refusal of a lease-gated command whose sender does not prove it holds the lease
+        (its id and the lease's token), else None."""
+        if self.lease.is_holder(cmd.client, cmd.token):
             return None
         w = _finite(self._w_now()) if gated else None
-        return Reply.reject(
-            seq, RejectCode.NOT_LEASE_HOLDER, self.lease.reason_not_holder(client), w_now=w
-        )
+        reason = self.lease.reason_not_holder(cmd.client, cmd.token)
+        return Reply.reject(cmd.seq, RejectCode.NOT_LEASE_HOLDER, reason, w_now=w)
 
     def _motion_blocked(self, seq: int, *, gated: bool = True) -> Reply | None:
         """Why the capsule may not be moved by a command now (call under the lock)."""
@@ -219,20 +222,25 @@ class CommandHandler:
 
     @staticmethod
     def _from_gate(seq: int, decision: GateDecision) -> Reply:
-        w_now, w_pred = _finite(decision.w_now), _finite(decision.w_predicted)
+        w = {
+            "w_now": _finite(decision.w_now),
+            "w_predicted": _finite(decision.w_predicted),
+            "w_hold": _finite(decision.w_hold),
+            "w_along": _finite(decision.w_along),
+        }
         if decision.accepted:
-            return Reply.accept(seq, w_now=w_now, w_predicted=w_pred)
+            return Reply.accept(seq, **w)
         code = GATE_CODES.get(decision.code, RejectCode.INTERNAL)
         reason = decision.reason or f"refused by the gate ({decision.code.value})"
-        return Reply.reject(seq, code, reason, w_now=w_now, w_predicted=w_pred)
+        return Reply.reject(seq, code, reason, **w)
 
     # -- commands -------------------------------------------------------------------------------
 
     def _jog(self, cmd: proto.JogCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+        if bad := self._not_holder(cmd, gated=True):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+            if bad := self._not_holder(cmd, gated=True):
                 return bad
             if cmd.hold and (held := self.deadman.refresh(cmd)) is not None:
                 # A refresh of the active hold: the loop applies it at each tick, and gates it.
@@ -246,10 +254,10 @@ class CommandHandler:
         return self._from_gate(cmd.seq, decision)
 
     def _target(self, cmd: proto.TargetCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+        if bad := self._not_holder(cmd, gated=True):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client, gated=True):
+            if bad := self._not_holder(cmd, gated=True):
                 return bad
             self.deadman.cancel()
             if bad := self._motion_blocked(cmd.seq):
@@ -258,7 +266,7 @@ class CommandHandler:
         return self._from_gate(cmd.seq, decision)
 
     def _preset(self, cmd: proto.PresetCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client):
+        if bad := self._not_holder(cmd):
             return bad
         action = cmd.action
         maneuver = None
@@ -270,14 +278,15 @@ class CommandHandler:
             except InvalidInputError as error:
                 return Reply.reject(cmd.seq, RejectCode.UNREACHABLE, f"preset unavailable: {error}")
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client):
+            if bad := self._not_holder(cmd):
                 return bad
             sim, preset = self.sim, self.sim.preset
             if action is proto.PresetAction.START:
                 if bad := self._motion_blocked(cmd.seq, gated=False):
                     return bad
                 self.deadman.cancel()
-                sim.start_preset(maneuver)
+                # Its whole reference is predicted first; refused with the first bad point.
+                return self._from_gate(cmd.seq, sim.start_preset(maneuver))
             elif action is proto.PresetAction.PAUSE:
                 if preset is None or preset.state is PresetState.DONE:
                     return Reply.reject(cmd.seq, RejectCode.NO_PRESET, "no preset is running")
@@ -302,25 +311,28 @@ class CommandHandler:
         return Reply.accept(cmd.seq)
 
     def _reset(self, cmd: proto.ResetCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client):
+        if bad := self._not_holder(cmd):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client):
+            if bad := self._not_holder(cmd):
                 return bad
             self.deadman.cancel()
-            sim = self.sim
-            sim.reset()
-            home = np.asarray(sim.params.scene.tank_center_m, dtype=float)
-            decision = sim.gate_target(home, np.array(HOME_HEADING))
+            decision = self.sim.reset()  # the way home is planned and gated leg by leg
         if not decision.accepted:
-            log.info("reset: holding where the capsule is; home refused: %s", decision.reason)
-        return Reply.accept(cmd.seq)
+            log.info("reset: holding where the capsule is; no way home: %s", decision.reason)
+        return Reply.accept(
+            cmd.seq,
+            w_now=_finite(decision.w_now),
+            w_predicted=_finite(decision.w_predicted),
+            w_hold=_finite(decision.w_hold),
+            w_along=_finite(decision.w_along),
+        )
 
     def _config(self, cmd: proto.ConfigCommand) -> Reply:
-        if bad := self._not_holder(cmd.seq, cmd.client):
+        if bad := self._not_holder(cmd):
             return bad
         with self.lock.command():
-            if bad := self._not_holder(cmd.seq, cmd.client):
+            if bad := self._not_holder(cmd):
                 return bad
             try:
                 changes = self._config_changes(cmd)
@@ -339,7 +351,7 @@ class CommandHandler:
         cfg = self.sim.config
         changes: dict[str, Any] = {}
         if cmd.w_threshold is not None:
-            changes["gate"] = replace(cfg.gate, w_threshold=float(cmd.w_threshold))
+            changes["gate"] = replace(cfg.gate, w_threshold=self._threshold(cmd.w_threshold))
         sensor = {}
         if cmd.localization_hz is not None:
             sensor["rate_hz"] = float(cmd.localization_hz)
@@ -360,18 +372,87 @@ class CommandHandler:
             changes["field_model"] = FieldModel(cmd.field_model.value)
         return changes
 
+    def _threshold(self, value: float) -> float:
+        """``value`` when within the floor and the ceiling, else :class:`OutOfRangeError`.
+
+        The floor is the backend's ``--w-threshold-min`` (0 only with ``--allow-gate-off``:
+        no client can switch the gate off); the ceiling is the home pose's predicted w with a
+        margin, so that reset always has a gated way home.
+        """
+        lo, hi = self.sim.config.gate.w_threshold_min, self.sim.w_threshold_max
+        if value < lo:
+            off = " (turning the gate off takes --allow-gate-off on the backend)" if lo else ""
+            raise OutOfRangeError(
+                "w_threshold", value, f"at least the floor {lo:g} (--w-threshold-min){off}"
+            )
+        if value > hi:
+            raise OutOfRangeError(
+                "w_threshold", value, f"at most {hi:.3g}, the home pose's w with a margin"
+            )
+        return float(value)
+
     def _lease(self, cmd: proto.LeaseCommand) -> Reply:
         if cmd.action is proto.LeaseAction.TAKE:
-            decision = self.lease.take(cmd.client)
+            decision = self.lease.take(cmd.client, cmd.token)
         else:
-            decision = self.lease.release(cmd.client)
+            decision = self.lease.release(cmd.client, cmd.token)
         if decision.accepted:
             with self.lock.command():
                 held = self.deadman.active
-                if held is not None and not self.lease.is_holder(held.client):
+                if held is not None and self.lease.holder != held.client:
                     self.deadman.cancel()  # a hold never outlives its holder's lease
-            return Reply.accept(cmd.seq)
+            return Reply.accept(cmd.seq, token=decision.token)
         return Reply.reject(cmd.seq, decision.code or RejectCode.INTERNAL, decision.reason or "")
+
+    def _preview(self, cmd: proto.PreviewCommand) -> Reply:
+        if bad := self._not_holder(cmd):
+            return bad
+        self.preview_request = cmd
+        self._preview_due_s = -math.inf  # the next tick previews the new steps
+        return Reply.accept(cmd.seq)
+
+    def gate_preview(self) -> proto.GatePreview | None:
+        """What the gate would answer now to each jog button (call under the simulation
+        lock); None while motion is blocked (e-stop, preset, localization lost)."""
+        sim = self.sim
+        if self._motion_blocked(0, gated=False) is not None:
+            return None
+        req = self.preview_request
+        if req is not None and self.lease.holder != req.client:
+            req = self.preview_request = None  # the holder it was for is gone
+        frame = proto.JogFrame.WORLD if req is None else req.frame
+        pos, head = (
+            proto.PREVIEW_DEFAULT_STEPS if req is None else (req.position_step, req.heading_step)
+        )
+        threshold = sim.config.gate.w_threshold
+        start = time.perf_counter()
+        buttons = []
+        for spec in proto.JOG_BUTTONS:
+            delta = spec.delta(pos, head)
+            d = sim.judge_jog(spec.kind.value, frame.value, np.array(delta))
+            w = _finite(d.w_gate)
+            if not d.accepted:
+                code, reject = proto.PreviewCode.REFUSED, GATE_CODES.get(d.code, RejectCode.GATE)
+            elif w is not None and w < proto.PREVIEW_NEAR_RATIO * threshold:
+                code, reject = proto.PreviewCode.NEAR, None
+            else:
+                code, reject = proto.PreviewCode.ALLOWED, None
+            buttons.append(
+                proto.PreviewButton(
+                    label=spec.label, kind=spec.kind, delta=delta, accepted=d.accepted,
+                    w_predicted=w, code=code, reject=reject,
+                )
+            )  # fmt: skip
+        return proto.GatePreview(
+            t=sim.t_s,
+            frame=frame,
+            position_step=pos,
+            heading_step=head,
+            w_hold=_finite(sim.w_hold),
+            w_threshold=threshold,
+            compute_ms=(time.perf_counter() - start) * 1e3,
+            buttons=tuple(buttons),
+        )
 
     # -- called by the loop at each tick, under the simulation lock ------------------------------
 
@@ -379,16 +460,22 @@ class CommandHandler:
         """Repeat the held jog, stop a finished preset, free an orphaned lease; their events."""
         events: list[Event] = []
         sim = self.sim
+        events += [self._notice_event(n) for n in sim.drain_notices()]
         if (loss := self.lease.expire()) is not None:
             self.deadman.cancel(loss.client)
             events.append(self._lease_lost_event(loss))
         preset = sim.preset
         if preset is not None and preset.state is PresetState.DONE:
             sim.stop_preset()
+        now = time.monotonic()
+        if self.publish_preview is not None and now >= self._preview_due_s:
+            self._preview_due_s = now + self.preview_period_s
+            if (preview := self.gate_preview()) is not None:
+                self.publish_preview(preview)
         held = self.deadman.due()
         if held is None:
             return events
-        if not self.lease.is_holder(held.client):
+        if self.lease.holder != held.client:
             self.deadman.cancel()
             return events
         if bad := self._motion_blocked(held.seq, gated=False):
@@ -406,6 +493,13 @@ class CommandHandler:
             reply = msgspec.structs.replace(reply, reason=f"held jog stopped: {reply.reason}")
             events.append(Event.of(sim.t_s, CommandName.JOG, held.client, reply))
         return events
+
+    def _notice_event(self, notice: GateNotice) -> Event:
+        """The event of a decision the gate took by itself (accepted: it was taken)."""
+        reply = Reply(
+            seq=None, accepted=True, reason=notice.reason, w_now=_finite(notice.w), w_predicted=None
+        )
+        return Event.of(notice.t_s, None, None, reply, notice=notice.kind)
 
     def token_disappeared(self, client: str) -> Event | None:
         """A client's liveliness token vanished (Zenoh thread): free its lease; the event."""

@@ -1,6 +1,11 @@
 """Operator control: the lease. Only its holder moves the capsule; everyone may observe.
 
-A client takes the lease when it is free (or already its own) and releases it when done. The
+A client takes the lease when it is free and gets a random token (:data:`TOKEN_BYTES` bytes from
+:mod:`secrets`, ≥ 128 bits) that every lease-gated command must carry: the client id is public
+(it is in every state), so the id alone proves nothing. Taking again what one holds, and
+releasing, need the token too. Tokens are compared in constant time, and never leave this
+module except in the reply to the ``take`` that created them (not in state, events or
+recordings). A token dies with its lease: a later lease gets a new one. The
 lease frees itself when the holder's liveliness token ``magcap/alive/client/<id>`` disappears
 (its process died, or its network went away): the backend subscribes to those tokens. A lease
 taken by a client whose token the backend has never seen is freed after ``grace_s`` [s], so a
@@ -12,13 +17,15 @@ Thread-safe: its own lock, so that lease checks never wait for the simulation.
 
 from __future__ import annotations
 
+import hmac
+import secrets
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
-from server.protocol import RejectCode
+from server.protocol import TOKEN_BYTES, RejectCode
 
 DEFAULT_GRACE_S = 3.0
 """How long [s] a lease may be held without the holder's liveliness token being seen."""
@@ -40,6 +47,8 @@ class LeaseDecision:
     accepted: bool
     code: RejectCode | None = None
     reason: str | None = None
+    token: str | None = None
+    """The lease token, on a granted take only."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,7 @@ class LeaseManager:
         self._clock = clock
         self._lock = threading.Lock()
         self._holder: str | None = None
+        self._token: str | None = None
         self._taken_at_s = 0.0
         self._alive: set[str] = set()
 
@@ -74,39 +84,64 @@ class LeaseManager:
         """The client id holding the lease, None when free."""
         return self._holder
 
-    def is_holder(self, client: str | None) -> bool:
-        return client is not None and client == self._holder
+    def is_holder(self, client: str | None, token: str | None) -> bool:
+        """Whether ``client`` holds the lease and ``token`` is its token."""
+        held, valid = self._holder, self._token
+        return (
+            client is not None
+            and client == held
+            and token is not None
+            and valid is not None
+            and hmac.compare_digest(token.encode(), valid.encode())
+        )
+
+    def valid_token(self, token: str | None) -> bool:
+        """Whether ``token`` is the current lease's token (constant-time)."""
+        valid = self._token
+        return (
+            token is not None
+            and valid is not None
+            and hmac.compare_digest(token.encode(), valid.encode())
+        )
 
     def alive(self) -> frozenset[str]:
         """Client ids whose liveliness tokens are currently seen."""
         with self._lock:
             return frozenset(self._alive)
 
-    def take(self, client: str) -> LeaseDecision:
+    def take(self, client: str, token: str | None = None) -> LeaseDecision:
+        """Grant a free lease (a fresh token); a held one only to its holder with its token."""
         with self._lock:
-            if self._holder not in (None, client):
+            if self._holder is not None:
+                if self.is_holder(client, token):
+                    return LeaseDecision(True, token=self._token)
                 return LeaseDecision(
                     False,
                     RejectCode.LEASE_HELD,
-                    f"the lease is held by {self._holder!r}; it must release it first",
+                    f"the lease is held by {self._holder!r}; it must release it first"
+                    + (" (taking it again needs its token)" if client == self._holder else ""),
                 )
-            if self._holder != client:
-                self._taken_at_s = self._clock()
+            self._taken_at_s = self._clock()
             self._holder = client
-            return LeaseDecision(True)
+            self._token = secrets.token_urlsafe(TOKEN_BYTES)
+            return LeaseDecision(True, token=self._token)
 
-    def release(self, client: str) -> LeaseDecision:
+    def release(self, client: str, token: str | None = None) -> LeaseDecision:
         with self._lock:
             if self._holder is None:
                 return LeaseDecision(True)  # idempotent: nothing to release
-            if self._holder != client:
+            if not self.is_holder(client, token):
                 return LeaseDecision(
                     False,
                     RejectCode.NOT_LEASE_HOLDER,
-                    f"the lease is held by {self._holder!r}, not by {client!r}",
+                    f"the lease is held by {self._holder!r}: releasing it needs its token",
                 )
-            self._holder = None
+            self._free()
             return LeaseDecision(True)
+
+    def _free(self) -> None:
+        self._holder = None
+        self._token = None
 
     def token_appeared(self, client: str) -> None:
         with self._lock:
@@ -117,7 +152,7 @@ class LeaseManager:
         with self._lock:
             self._alive.discard(client)
             if self._holder == client:
-                self._holder = None
+                self._free()
                 return LeaseLoss(client, LeaseChange.TOKEN_LOST)
             return None
 
@@ -129,11 +164,14 @@ class LeaseManager:
                 return None
             if self._clock() - self._taken_at_s < self.grace_s:
                 return None
-            self._holder = None
+            self._free()
             return LeaseLoss(holder, LeaseChange.NO_TOKEN)
 
-    def reason_not_holder(self, client: str | None) -> str:
-        """Why ``client`` may not move things."""
+    def reason_not_holder(self, client: str | None, token: str | None = None) -> str:
+        """Why ``client`` (with ``token``) may not move things."""
         if self._holder is None:
             return "nobody holds the lease: take it (magcap/cmd/lease) before sending commands"
+        if client == self._holder:
+            what = "no lease token" if token is None else "a wrong lease token"
+            return f"{what}: only the lease holder, with the token its take returned, may send this"
         return f"only the lease holder ({self._holder!r}) may send this command"

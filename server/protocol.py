@@ -25,8 +25,10 @@ accepts for a number).
 
 from __future__ import annotations
 
+import json
 import math
 import re
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Annotated, Any
 
@@ -39,7 +41,7 @@ from sim.errors import (
     ProtocolError,
     ShapeError,
 )
-from sim.gate import JogFrame, JogKind  # the gate's own enums: one definition for both layers
+from sim.gate import JogFrame, JogKind, NoticeKind  # the gate's enums: one definition
 
 # --------------------------------------------------------------------------------------------
 # Key expressions
@@ -51,6 +53,8 @@ KEY_STATE = "magcap/state"
 """Published :class:`State` samples."""
 KEY_EVENTS = "magcap/events"
 """Published :class:`Event` records, one per command decision."""
+KEY_GATE_PREVIEW = "magcap/gate/preview"
+"""Published :class:`GatePreview`: what the gate would answer to each jog button."""
 KEY_CMD_PREFIX = "magcap/cmd"
 """Command queryables are ``magcap/cmd/<name>``."""
 KEY_CMD_ALL = "magcap/cmd/**"
@@ -75,6 +79,7 @@ class CommandName(StrEnum):
     RESET = "reset"
     CONFIG = "config"
     LEASE = "lease"
+    PREVIEW = "preview"
 
 
 CMD_KEYS: dict[CommandName, str] = {name: f"{KEY_CMD_PREFIX}/{name.value}" for name in CommandName}
@@ -144,12 +149,49 @@ ClientId = Annotated[
     str, msgspec.Meta(min_length=1, max_length=CLIENT_ID_MAX_LENGTH, pattern=CLIENT_ID_PATTERN)
 ]
 """A client id (see :data:`CLIENT_ID_PATTERN`), validated on decoding."""
-Seq = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
-"""A sequence number: 0 <= seq < 2**63."""
-NonNegative = Annotated[float, msgspec.Meta(ge=0.0)]
-"""A float >= 0, validated on decoding."""
-Positive = Annotated[float, msgspec.Meta(gt=0.0)]
-"""A float > 0, validated on decoding."""
+SEQ_MAX = 2**63 - 1
+"""Largest sequence number."""
+Seq = int
+"""A sequence number: 0 <= seq <= :data:`SEQ_MAX` (checked by :func:`decode_command`)."""
+
+TOKEN_BYTES = 24
+"""Random bytes in a lease token (192 bits), URL-safe base64 on the wire."""
+TOKEN_PATTERN = r"^[A-Za-z0-9_-]+\Z"
+Token = Annotated[str, msgspec.Meta(min_length=1, max_length=128, pattern=TOKEN_PATTERN)]
+"""A lease token as it travels (the backend alone decides whether it is the valid one)."""
+
+
+@dataclass(frozen=True)
+class SettingRange:
+    """The documented range of a ``config`` setting: ``lo <= value <= hi`` (``unit``).
+
+    The controller is tested to keep running for every value inside (``tests/server``'s
+    property test); values outside are refused with the range in the reason.
+    """
+
+    lo: float
+    hi: float
+    unit: str
+
+    def contains(self, value: float) -> bool:
+        return self.lo <= value <= self.hi
+
+    def text(self) -> str:
+        unit = f" {self.unit}" if self.unit else ""
+        return f"[{self.lo:g}, {self.hi:g}]{unit}"
+
+
+CONFIG_RANGES: dict[str, SettingRange] = {
+    "w_threshold": SettingRange(0.0, math.inf, ""),
+    "localization_hz": SettingRange(1.0, 500.0, "Hz"),
+    "noise_std_m": SettingRange(0.0, 0.01, "m"),
+    "weights": SettingRange(1e-3, 1e3, "(each)"),
+    "r": SettingRange(math.radians(1.0), math.radians(180.0), "rad/s"),
+    "heading_damping": SettingRange(0.0, 10.0, ""),
+}
+"""Range of each numeric ``config`` setting. ``w_threshold`` is further held between the
+backend's floor (``--w-threshold-min``) and ceiling (the home pose's w with a margin), both
+published in :class:`State`. r: 1–180 °/s; localization 1–500 Hz; noise <= 10 mm."""
 
 
 def vec3(values: Any) -> Vec3:
@@ -273,6 +315,8 @@ class RejectCode(StrEnum):
     """The backend is replaying a recorded session (``--replay``): it takes no commands."""
     INTERNAL = "internal"
     """The backend failed to handle the command (a bug); see ``reason``."""
+    GATE_VIOLATION = "gate_violation"
+    """The realized w is below the threshold: only motions that raise w (and reset) pass."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -299,7 +343,15 @@ class _Sequenced(_Command, frozen=True, kw_only=True, forbid_unknown_fields=True
     """Sender's sequence number, echoed in the reply (0 <= seq < 2**63)."""
 
 
-class JogCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class _Leased(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """A lease-gated command: only the lease holder, proving it with its token, may send it."""
+
+    token: Token | None = None
+    """The lease token the ``take`` reply carried. A command without it, or with another one,
+    is refused ``not_lease_holder`` whatever its ``client`` says (the id is public)."""
+
+
+class JogCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """Move the target pose by a small delta (``magcap/cmd/jog``).
 
     With ``hold`` the backend repeats the delta at each control step for as long as the console
@@ -319,7 +371,7 @@ class JogCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=Tr
     """True: a held jog, repeated until its refreshes stop."""
 
 
-class TargetCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class TargetCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """Set the target pose outright (``magcap/cmd/target``)."""
 
     position: Vec3
@@ -328,7 +380,7 @@ class TargetCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields
     """Target capsule heading, world frame: unit vector (norm 1 ± :data:`UNIT_TOLERANCE`)."""
 
 
-class PresetCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class PresetCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """Start, pause, resume or stop a named preset maneuver (``magcap/cmd/preset``)."""
 
     action: PresetAction
@@ -341,28 +393,29 @@ class EstopCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=
     """Engage the emergency stop: the arm holds still until reset (``magcap/cmd/estop``)."""
 
 
-class ResetCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class ResetCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """Clear the e-stop and return to the home pose (``magcap/cmd/reset``)."""
 
 
-class ConfigCommand(_Sequenced, frozen=True, kw_only=True, forbid_unknown_fields=True):
+class ConfigCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """Change settings (``magcap/cmd/config``): null leaves one unchanged; one at least is set."""
 
-    w_threshold: NonNegative | None = None
-    """The gate's threshold, on the scale of ``State.w`` (>= 0)."""
-    localization_hz: Positive | None = None
-    """Localization rate [Hz] (> 0)."""
-    noise_std_m: NonNegative | None = None
-    """Localization noise, standard deviation per axis [m] (>= 0)."""
+    w_threshold: float | None = None
+    """The gate's threshold, on the scale of ``State.w``, between ``State.w_threshold_min``
+    and ``State.w_threshold_max``."""
+    localization_hz: float | None = None
+    """Localization rate [Hz], 1 to 500."""
+    noise_std_m: float | None = None
+    """Localization noise, standard deviation per axis [m], 0 to 0.01."""
     field_model: FieldModelName | None = None
     """Field model used as the simulation's truth."""
     weights: Vec6 | None = None
-    """Diagonal of the weight matrix W of the step's objective (6 numbers, each > 0)."""
-    r: Positive | None = None
-    """Bound r of eq. (22) as a rate [rad/s] (> 0): each control tick allows
+    """Diagonal of the weight matrix W of the step's objective (6 numbers, each 1e-3 to 1e3)."""
+    r: float | None = None
+    """Bound r of eq. (22) as a rate [rad/s], 1 to 180 °/s: each control tick allows
     ‖W δq‖ ≤ r / control rate."""
-    heading_damping: NonNegative | None = None
-    """λ of the damped heading cost ‖A v − b‖² + λ ‖v‖² (>= 0; 0 = the paper's exact
+    heading_damping: float | None = None
+    """λ of the damped heading cost ‖A v − b‖² + λ ‖v‖², 0 to 10 (0 = the paper's exact
     minimization)."""
 
 
@@ -379,12 +432,31 @@ CONFIG_SETTINGS = (
 
 
 class LeaseCommand(_Command, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    """Take or release operator control (``magcap/cmd/lease``); only the holder may move things."""
+    """Take or release operator control (``magcap/cmd/lease``); only the holder may move things.
+
+    A granted ``take`` answers with a fresh random token (:data:`TOKEN_BYTES` bytes) in
+    ``Reply.token``; ``release`` needs that token while the lease is held.
+    """
 
     action: LeaseAction
     """Take or release."""
     seq: Seq | None = None
     """Optional sequence number, echoed in the reply (DESIGN.md's lease has none)."""
+    token: Token | None = None
+    """The holder's token: required to release (and to take again what one holds)."""
+
+
+class PreviewCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Choose what the gate preview evaluates (``magcap/cmd/preview``): the console's jog
+    frame and step sizes. The backend then publishes, on ``magcap/gate/preview``, its verdict
+    on each of the 12 jog buttons at these steps (:class:`GatePreview`)."""
+
+    frame: JogFrame
+    """The jog frame of the buttons."""
+    position_step: float
+    """The position jog step [m], (0, max jog]."""
+    heading_step: float
+    """The heading jog step [rad], (0, max jog]."""
 
 
 Command = (
@@ -395,6 +467,7 @@ Command = (
     | ResetCommand
     | ConfigCommand
     | LeaseCommand
+    | PreviewCommand
 )
 """Any command."""
 
@@ -406,6 +479,7 @@ COMMAND_TYPES: dict[CommandName, type[Any]] = {
     CommandName.RESET: ResetCommand,
     CommandName.CONFIG: ConfigCommand,
     CommandName.LEASE: LeaseCommand,
+    CommandName.PREVIEW: PreviewCommand,
 }
 """The message type of each command."""
 
@@ -433,13 +507,38 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
     """w once the arm holds the commanded target (scale of ``State.w``); jog/target, else null."""
     code: RejectCode | None = None
     """Machine-readable reason, null when accepted."""
+    w_hold: float | None = None
+    """The predicted w of the current target's holding configuration: the basis the gate
+    compares ``w_predicted`` with (gated commands; else null). ``w_now`` is the realized w,
+    for display only."""
+    token: str | None = None
+    """The lease token, in the reply to a granted ``take`` only (never in state or events)."""
+    w_along: float | None = None
+    """The smallest predicted w on the way to the commanded target (the gate refuses a way
+    that passes below the threshold, too); gated commands, else null."""
 
     @classmethod
     def accept(
-        cls, seq: int | None, *, w_now: float | None = None, w_predicted: float | None = None
+        cls,
+        seq: int | None,
+        *,
+        w_now: float | None = None,
+        w_predicted: float | None = None,
+        w_hold: float | None = None,
+        w_along: float | None = None,
+        token: str | None = None,
     ) -> Reply:
         """An acceptance."""
-        return cls(seq=seq, accepted=True, reason=None, w_now=w_now, w_predicted=w_predicted)
+        return cls(
+            seq=seq,
+            accepted=True,
+            reason=None,
+            w_now=w_now,
+            w_predicted=w_predicted,
+            w_hold=w_hold,
+            w_along=w_along,
+            token=token,
+        )
 
     @classmethod
     def reject(
@@ -450,6 +549,8 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
         *,
         w_now: float | None = None,
         w_predicted: float | None = None,
+        w_hold: float | None = None,
+        w_along: float | None = None,
     ) -> Reply:
         """A rejection with its code and human-readable reason."""
         return cls(
@@ -459,6 +560,8 @@ class Reply(msgspec.Struct, frozen=True, kw_only=True):
             w_now=w_now,
             w_predicted=w_predicted,
             code=code,
+            w_hold=w_hold,
+            w_along=w_along,
         )
 
     @classmethod
@@ -488,10 +591,27 @@ class Event(msgspec.Struct, frozen=True, kw_only=True):
     """As in :class:`Reply`."""
     w_predicted: float | None
     """As in :class:`Reply`."""
+    w_hold: float | None = None
+    """As in :class:`Reply`."""
+    w_along: float | None = None
+    """As in :class:`Reply`."""
+    notice: NoticeKind | None = None
+    """Null for a command decision; else the decision the gate took by itself (a violation,
+    its clearing, a preset paused, reset's way home abandoned), explained in ``reason``."""
 
     @classmethod
-    def of(cls, t: float, command: CommandName | None, client: str | None, reply: Reply) -> Event:
-        """The event recording ``reply`` to a ``command`` from ``client`` at time ``t`` [s]."""
+    def of(
+        cls,
+        t: float,
+        command: CommandName | None,
+        client: str | None,
+        reply: Reply,
+        notice: NoticeKind | None = None,
+    ) -> Event:
+        """The event recording ``reply`` to a ``command`` from ``client`` at time ``t`` [s].
+
+        The reply's lease token is never copied: events are public.
+        """
         return cls(
             t=t,
             client=client,
@@ -502,7 +622,108 @@ class Event(msgspec.Struct, frozen=True, kw_only=True):
             code=reply.code,
             w_now=reply.w_now,
             w_predicted=reply.w_predicted,
+            w_hold=reply.w_hold,
+            w_along=reply.w_along,
+            notice=notice,
         )
+
+
+class PreviewCode(StrEnum):
+    """The gate preview's verdict on one jog button."""
+
+    ALLOWED = "ok"
+    """Accepted, with w comfortably above the threshold."""
+    NEAR = "near"
+    """Accepted, but w would end (or pass) within :data:`PREVIEW_NEAR_RATIO` of the threshold."""
+    REFUSED = "refused"
+    """The gate would refuse it (``reject`` says why)."""
+
+
+@dataclass(frozen=True)
+class JogButtonSpec:
+    """One of the console's jog buttons: its label and the unit delta it commands."""
+
+    label: str
+    kind: JogKind
+    axis: int
+    """Axis (0, 1, 2) of the jog frame."""
+    sign: int
+    """+1 or −1."""
+
+    def delta(self, position_step: float, heading_step: float) -> Vec3:
+        """The button's delta for these steps [m or rad]."""
+        out = [0.0, 0.0, 0.0]
+        out[self.axis] = self.sign * (
+            position_step if self.kind is JogKind.POSITION else heading_step
+        )
+        return (out[0], out[1], out[2])
+
+
+JOG_BUTTONS = (
+    JogButtonSpec("+X", JogKind.POSITION, 0, +1),
+    JogButtonSpec("-X", JogKind.POSITION, 0, -1),
+    JogButtonSpec("+Y", JogKind.POSITION, 1, +1),
+    JogButtonSpec("-Y", JogKind.POSITION, 1, -1),
+    JogButtonSpec("+Z", JogKind.POSITION, 2, +1),
+    JogButtonSpec("-Z", JogKind.POSITION, 2, -1),
+    JogButtonSpec("Pitch +", JogKind.HEADING, 0, +1),
+    JogButtonSpec("Pitch -", JogKind.HEADING, 0, -1),
+    JogButtonSpec("Yaw +", JogKind.HEADING, 1, +1),
+    JogButtonSpec("Yaw -", JogKind.HEADING, 1, -1),
+    JogButtonSpec("Turn +", JogKind.HEADING, 2, +1),
+    JogButtonSpec("Turn -", JogKind.HEADING, 2, -1),
+)
+"""The 12 jog buttons, in the console's order; the gate preview evaluates each of them. The
+heading buttons rotate the heading about the frame's x (pitch), y (yaw) and z (turn) axes; a
+turn moves a tilted heading about the world's vertical, and nothing in the capsule frame
+(whose z is the heading: the capsule's roll is not controlled)."""
+
+PREVIEW_DEFAULT_STEPS = (0.001, math.radians(5.0))
+"""Position [m] and heading [rad] steps the preview uses until the holder says its own."""
+
+PREVIEW_NEAR_RATIO = 1.2
+"""A previewed jog whose predicted w is below this multiple of the threshold is "near"."""
+
+
+class PreviewButton(msgspec.Struct, frozen=True, kw_only=True):
+    """What the gate would answer to one jog button."""
+
+    label: str
+    """The button's label (``+X`` ... ``-Z``, ``Pitch +`` ... ``Yaw -``)."""
+    kind: JogKind
+    """Position or heading."""
+    delta: Vec3
+    """The jog's delta in the preview's frame [m or rad]."""
+    accepted: bool
+    """Whether the gate would accept it now."""
+    w_predicted: float | None
+    """The smallest predicted w on the way to and at the holding configuration, null when
+    the gate refused before predicting."""
+    code: PreviewCode
+    """Allowed, near the gate, or refused."""
+    reject: RejectCode | None = None
+    """The rejection code the jog would get, null when accepted."""
+
+
+class GatePreview(msgspec.Struct, frozen=True, kw_only=True):
+    """The gate's verdicts on the 12 jog buttons (``magcap/gate/preview``, >= 2 Hz)."""
+
+    t: float
+    """Simulation time of the evaluation [s]."""
+    frame: JogFrame
+    """The jog frame the buttons use."""
+    position_step: float
+    """Position step [m]."""
+    heading_step: float
+    """Heading step [rad]."""
+    w_hold: float | None
+    """The basis of the evaluation: the predicted w of the current target."""
+    w_threshold: float
+    """The threshold used."""
+    compute_ms: float
+    """Wall time the 12 predictions took [ms]."""
+    buttons: tuple[PreviewButton, ...]
+    """One verdict per jog button."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -590,6 +811,20 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Current bound r of eq. (22) as a rate [rad/s], null when not sent."""
     heading_damping: float | None = None
     """Current λ of the damped heading cost, null when not sent."""
+    gate_violation: bool = False
+    """True while the realized w has stayed below the threshold for more than the watchdog's
+    delay: the target is frozen and only motions that raise the predicted w (and reset) pass."""
+    w_hold: float | None = None
+    """The predicted w of the current target's holding configuration (the gate's basis)."""
+    w_threshold_min: float | None = None
+    """The lowest threshold ``config`` accepts (``--w-threshold-min``; 0 with
+    ``--allow-gate-off``)."""
+    w_threshold_max: float | None = None
+    """The highest threshold ``config`` accepts (the home pose's w with a margin)."""
+    control_rate_hz: float | None = None
+    """The backend's control rate [Hz] (a held jog's delta repeats once per control period)."""
+    preset_reason: str | None = None
+    """Why the preset paused by itself (its next reference step would cross the gate)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -601,6 +836,7 @@ _COMMAND_DECODERS = {name: msgspec.json.Decoder(cls) for name, cls in COMMAND_TY
 _STATE_DECODER = msgspec.json.Decoder(State)
 _REPLY_DECODER = msgspec.json.Decoder(Reply)
 _EVENT_DECODER = msgspec.json.Decoder(Event)
+_PREVIEW_DECODER = msgspec.json.Decoder(GatePreview)
 
 
 def encode(msg: msgspec.Struct) -> bytes:
@@ -611,6 +847,11 @@ def encode(msg: msgspec.Struct) -> bytes:
 def decode_command(name: CommandName | str, payload: Any) -> Command:
     """Decode and validate the payload of a query on ``magcap/cmd/<name>``.
 
+    Three stages, each deciding its own rejection code (no code is read from an error text):
+    JSON syntax, UTF-8 and duplicate keys (``malformed``); types, missing and unknown fields
+    (msgspec's conversion: ``malformed``); then numbers (:func:`_validate_command`:
+    ``non_finite``, ``out_of_range``) and combinations.
+
     Args:
         name: The command's name (or :class:`CommandName`).
         payload: The query's payload: ``zenoh.ZBytes``, ``bytes``, ``bytearray`` or
@@ -618,15 +859,123 @@ def decode_command(name: CommandName | str, payload: Any) -> Command:
 
     Raises:
         ProtocolError: For anything but a valid command (and nothing else): unknown command,
-            oversized payload, bad bytes or JSON, wrong types, missing or unknown fields, bad enum
-            values or vector lengths, non-finite or out-of-range numbers. Its ``seq`` and
-            ``client`` are filled in when they could still be read.
+            oversized payload, bad bytes or JSON, duplicate keys, wrong types, missing or
+            unknown fields, bad enum values or vector lengths, non-finite or out-of-range
+            numbers. Its ``seq`` and ``client`` are filled in when they could still be read.
     """
     cmd = _command_name(name)
-    data = _as_bytes(cmd.value, payload)
-    msg = _decode(_COMMAND_DECODERS[cmd], cmd.value, data, peek=True)
-    _validate_command(cmd.value, msg)
-    return msg
+    label = cmd.value
+    data = _as_bytes(label, payload)
+    try:
+        obj = _json_object(label, data)
+        envelope = _envelope(obj)
+        _widen_huge_ints(label, obj)
+        msg = msgspec.convert(obj, COMMAND_TYPES[cmd])
+    except msgspec.ValidationError as exc:
+        field, text = _explain(str(exc))
+        error = ProtocolError(RejectCode.MALFORMED, f"{label}: {text}", field=field)
+    except ProtocolError as exc:
+        error = exc
+        envelope = (error.seq, error.client) if error.seq is not None else peek(data)
+    else:
+        _validate_command(label, msg)
+        return msg
+    error.seq, error.client = envelope
+    try:
+        raise error
+    finally:
+        del error  # no frame <-> traceback cycle: it would keep the caller's zenoh.Query alive
+
+
+class _DuplicateKeyError(Exception):
+    def __init__(self, key: str) -> None:
+        self.key = key
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen: set[str] = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _DuplicateKeyError(key)
+            seen.add(key)
+    return out
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON")
+
+
+_JSON = json.JSONDecoder(object_pairs_hook=_unique_keys, parse_constant=_no_constant)
+
+
+def _json_object(label: str, data: bytes | bytearray | memoryview) -> dict[str, Any]:
+    """The payload as a JSON object whose keys are all distinct; raises ``malformed``."""
+    try:
+        text = bytes(data).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ProtocolError(
+            RejectCode.MALFORMED,
+            f"{label}: payload is not valid JSON (not UTF-8 at byte {exc.start})",
+        ) from None
+    problem = None
+    try:
+        obj, end = _JSON.raw_decode(text, _skip_space(text, 0))
+        if _skip_space(text, end) != len(text):
+            problem = f"payload is not valid JSON (trailing characters at {end})"
+    except _DuplicateKeyError as exc:
+        key = exc.key[:100]
+        raise ProtocolError(
+            RejectCode.MALFORMED,
+            f"{label}: duplicate key `{key}` (each key at most once)",
+            field=key,
+        ) from None
+    except json.JSONDecodeError as exc:
+        problem = f"payload is not valid JSON ({exc.msg} at {exc.pos})"
+    except ValueError as exc:  # NaN / Infinity literals
+        problem = f"payload is not valid JSON ({exc})"
+    except RecursionError:
+        problem = "payload is nested too deeply"
+    if problem is not None:
+        raise ProtocolError(RejectCode.MALFORMED, f"{label}: {problem}")
+    if not isinstance(obj, dict):
+        raise ProtocolError(
+            RejectCode.MALFORMED, f"{label}: expected a JSON object, got {type(obj).__name__}"
+        )
+    return obj
+
+
+def _skip_space(text: str, i: int) -> int:
+    n = len(text)
+    while i < n and text[i] in " \t\n\r":
+        i += 1
+    return i
+
+
+def _widen_huge_ints(label: str, obj: dict[str, Any]) -> None:
+    """Integers beyond 64 bits: ``seq`` is out of range; elsewhere they count as floats
+    (so that a 400-digit number is ``non_finite``, as its float would be)."""
+    for key, value in obj.items():
+        if type(value) is int and not -(2**63) <= value <= SEQ_MAX:
+            if key == "seq":
+                raise ProtocolError(
+                    RejectCode.OUT_OF_RANGE,
+                    f"{label}: field `seq`: must be in [0, {SEQ_MAX}]",
+                    field="seq",
+                )
+            obj[key] = _as_float(value)
+        elif type(value) is list:
+            for i, x in enumerate(value):
+                if type(x) is int and not -(2**63) <= x <= SEQ_MAX:
+                    value[i] = _as_float(x)
+
+
+def _as_float(value: int) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
 
 
 def decode_state(payload: Any) -> State:
@@ -642,6 +991,11 @@ def decode_reply(payload: Any) -> Reply:
 def decode_event(payload: Any) -> Event:
     """Decode a ``magcap/events`` record; raises :class:`ProtocolError` only."""
     return _decode(_EVENT_DECODER, "event", _as_bytes("event", payload))
+
+
+def decode_preview(payload: Any) -> GatePreview:
+    """Decode a ``magcap/gate/preview`` sample; raises :class:`ProtocolError` only."""
+    return _decode(_PREVIEW_DECODER, "preview", _as_bytes("preview", payload))
 
 
 def _command_name(name: CommandName | str) -> CommandName:
@@ -673,44 +1027,39 @@ def _as_bytes(label: str, payload: Any) -> bytes | bytearray | memoryview:
     return payload
 
 
-_AT_PATH = re.compile(r"^(?P<msg>.*) - at `\$(?P<path>[^`]*)`$", re.DOTALL)
-_NAMED_FIELD = re.compile(r"field `(?P<field>[^`]*)`")
-_RANGE_FAILURE = re.compile(r"^Expected `(int|float)` (>=|<=|>|<) ")
-
-
-def _decode(decoder: msgspec.json.Decoder, label: str, data: Any, *, peek: bool = False) -> Any:
+def _decode(decoder: msgspec.json.Decoder, label: str, data: Any) -> Any:
+    """Decode a message the console reads (state, reply, event, preview); lenient on fields."""
     try:
         return decoder.decode(data)
     except msgspec.ValidationError as exc:
-        code, field, text = _explain(str(exc))
-        error = ProtocolError(code, f"{label}: {text}", field=field)
+        field, text = _explain(str(exc))
+        error = ProtocolError(RejectCode.MALFORMED, f"{label}: {text}", field=field)
     except msgspec.DecodeError as exc:
         error = ProtocolError(RejectCode.MALFORMED, f"{label}: payload is not valid JSON ({exc})")
     except RecursionError:
         error = ProtocolError(RejectCode.MALFORMED, f"{label}: payload is nested too deeply")
-    if peek:
-        error.seq, error.client = _peek(data)
     try:
         raise error
     finally:
-        del error  # no frame <-> traceback cycle: it would keep the caller's zenoh.Query alive
+        del error
 
 
-def _explain(message: str) -> tuple[RejectCode, str | None, str]:
-    """Code, field path and reason text of a msgspec validation message."""
+_AT_PATH = re.compile(r"^(?P<msg>.*) - at `\$(?P<path>[^`]*)`$", re.DOTALL)
+_NAMED_FIELD = re.compile(r"field `(?P<field>[^`]*)`")
+
+
+def _explain(message: str) -> tuple[str | None, str]:
+    """Field path and reason text of a msgspec conversion error, for the human reading it.
+
+    Only the text comes from here; the code of such an error is always ``malformed``.
+    """
     path = None
     if match := _AT_PATH.match(message):
         message, path = match["msg"], match["path"].lstrip(".") or None
     named = _NAMED_FIELD.search(message)  # "Object missing required field `kind`"
     field = ".".join(f for f in (path, named and named["field"]) if f) or None
-    if message.startswith("Number out of range"):
-        code, message = RejectCode.NON_FINITE, "number is not finite (too large for a 64-bit float)"
-    elif _RANGE_FAILURE.match(message):
-        code = RejectCode.OUT_OF_RANGE
-    else:
-        code = RejectCode.MALFORMED
     text = message[:1].lower() + message[1:]
-    return code, field, f"field `{path}`: {text}" if path else text
+    return field, f"field `{path}`: {text}" if path else text
 
 
 class _Envelope(msgspec.Struct):
@@ -723,15 +1072,24 @@ class _Envelope(msgspec.Struct):
 _ENVELOPE_DECODER = msgspec.json.Decoder(_Envelope)
 
 
-def _peek(data: Any) -> tuple[int | None, str | None]:
-    """Best-effort ``(seq, client)`` of a payload that failed to decode."""
+def _envelope(obj: dict[str, Any]) -> tuple[int | None, str | None]:
+    seq, client = obj.get("seq"), obj.get("client")
+    seq = seq if type(seq) is int and 0 <= seq <= SEQ_MAX else None
+    return seq, client if _is_client_id(client) else None
+
+
+def peek(payload: Any) -> tuple[int | None, str | None]:
+    """Best-effort ``(seq, client)`` of any payload (ZBytes or bytes), to address a rejection
+    of a query that names no command; Nones when unreadable."""
     try:
+        data = payload.to_bytes() if type(payload).__name__ == "ZBytes" else payload
+        if not isinstance(data, bytes | bytearray | memoryview) or len(data) > MAX_PAYLOAD_BYTES:
+            return None, None
         env = _ENVELOPE_DECODER.decode(data)
     except (msgspec.DecodeError, RecursionError):
         return None, None
-    seq = env.seq if type(env.seq) is int and 0 <= env.seq < 2**63 else None
-    client = env.client if _is_client_id(env.client) else None
-    return seq, client
+    seq = env.seq if type(env.seq) is int and 0 <= env.seq <= SEQ_MAX else None
+    return seq, env.client if _is_client_id(env.client) else None
 
 
 def _is_client_id(value: Any) -> bool:
@@ -744,20 +1102,23 @@ def _is_client_id(value: Any) -> bool:
 
 def _reject(code: RejectCode, label: str, field: str | None, text: str, msg: Any) -> ProtocolError:
     where = f"field `{field}`: " if field else ""
-    return ProtocolError(
-        code, f"{label}: {where}{text}", field=field, seq=msg.seq, client=msg.client
-    )
+    seq = msg.seq if type(msg.seq) is int and 0 <= msg.seq <= SEQ_MAX else None
+    return ProtocolError(code, f"{label}: {where}{text}", field=field, seq=seq, client=msg.client)
 
 
 def _validate_command(label: str, msg: Any) -> None:
-    """Checks msgspec's types cannot express: finiteness, unit norms, required combinations."""
+    """Numbers and combinations msgspec's types do not express: sequence range, finiteness,
+    documented setting ranges, unit norms, required fields."""
+    seq = getattr(msg, "seq", None)
+    if seq is not None and not 0 <= seq <= SEQ_MAX:
+        raise _reject(RejectCode.OUT_OF_RANGE, label, "seq", f"must be in [0, {SEQ_MAX}]", msg)
     for field in msg.__struct_fields__:
         value = getattr(msg, field)
         if type(value) is float and not math.isfinite(value):
             raise _reject(RejectCode.NON_FINITE, label, field, f"{value} is not finite", msg)
         if type(value) is tuple:
             for i, x in enumerate(value):
-                if not math.isfinite(x):
+                if type(x) is float and not math.isfinite(x):
                     raise _reject(
                         RejectCode.NON_FINITE, label, f"{field}[{i}]", f"{x} is not finite", msg
                     )
@@ -775,11 +1136,18 @@ def _validate_command(label: str, msg: Any) -> None:
         if all(getattr(msg, s) is None for s in CONFIG_SETTINGS):
             text = f"at least one setting is required ({', '.join(CONFIG_SETTINGS)})"
             raise _reject(RejectCode.MALFORMED, label, None, text, msg)
-        if msg.weights is not None:
-            for i, x in enumerate(msg.weights):
-                if not x > 0.0:
-                    text = f"weights must be > 0, got {x}"
-                    raise _reject(RejectCode.OUT_OF_RANGE, label, f"weights[{i}]", text, msg)
+        for name, rng in CONFIG_RANGES.items():
+            value = getattr(msg, name)
+            items = [] if value is None else list(value) if type(value) is tuple else [value]
+            for i, x in enumerate(items):
+                if not rng.contains(x):
+                    where = f"{name}[{i}]" if type(value) is tuple else name
+                    text = f"{x:g} is outside the documented range {rng.text()}"
+                    raise _reject(RejectCode.OUT_OF_RANGE, label, where, text, msg)
+    elif isinstance(msg, PreviewCommand):
+        for name in ("position_step", "heading_step"):
+            if not getattr(msg, name) > 0.0:
+                raise _reject(RejectCode.OUT_OF_RANGE, label, name, "must be > 0", msg)
 
 
 __all__ = [
@@ -788,6 +1156,7 @@ __all__ = [
     "CMD_KEYS",
     "COMMAND_NAMES",
     "COMMAND_TYPES",
+    "CONFIG_RANGES",
     "CONFIG_SETTINGS",
     "HOLD_REFRESH_S",
     "HOLD_TIMEOUT_S",
@@ -798,6 +1167,7 @@ __all__ = [
     "KEY_CMD_ALL",
     "KEY_CMD_PREFIX",
     "KEY_EVENTS",
+    "KEY_GATE_PREVIEW",
     "KEY_PREFIX",
     "KEY_STATE",
     "MAX_PAYLOAD_BYTES",
@@ -809,10 +1179,14 @@ __all__ = [
     "ConfigCommand",
     "EstopCommand",
     "Event",
+    "GatePreview",
     "FieldModelName",
     "JogCommand",
+    "JOG_BUTTONS",
+    "JogButtonSpec",
     "JogFrame",
     "JogKind",
+    "NoticeKind",
     "LeaseAction",
     "LeaseCommand",
     "Localization",
@@ -820,8 +1194,17 @@ __all__ = [
     "PresetAction",
     "PresetCommand",
     "PresetState",
+    "PREVIEW_DEFAULT_STEPS",
+    "PREVIEW_NEAR_RATIO",
+    "PreviewButton",
+    "PreviewCode",
+    "PreviewCommand",
     "ProtocolError",
     "RejectCode",
+    "SEQ_MAX",
+    "SettingRange",
+    "TOKEN_BYTES",
+    "Token",
     "Reply",
     "ResetCommand",
     "State",
@@ -834,9 +1217,11 @@ __all__ = [
     "command_from_key",
     "decode_command",
     "decode_event",
+    "decode_preview",
     "decode_reply",
     "decode_state",
     "encode",
+    "peek",
     "vec3",
     "vec6",
 ]

@@ -83,7 +83,17 @@ def build_state(
         weights=v6(sim.controller.config.weights),
         r=float(cfg.controller.r_rad_s),
         heading_damping=float(cfg.controller.heading_damping),
+        gate_violation=bool(snap.gate_violation),
+        w_hold=_finite_or_none(snap.w_hold),
+        w_threshold_min=float(cfg.gate.w_threshold_min),
+        w_threshold_max=_finite_or_none(sim.w_threshold_max),
+        control_rate_hz=float(cfg.controller.control_rate_hz),
+        preset_reason=snap.preset_reason,
     )
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
 
 
 def restamp(state: proto.State, *, seq: int, t: float, lease: str | None) -> proto.State:

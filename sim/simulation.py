@@ -8,7 +8,9 @@ what a real one would: joint angles, and localized positions through the EKF.
 
 Safety handled here (the backend adds leases, floods and the wire): e-stop holds the arm until
 :meth:`reset`; localization loss (no accepted measurement for ``localization_timeout_s``) holds
-the arm until measurements return; every new target goes through :mod:`sim.gate`.
+the arm until measurements return; every new target goes through :mod:`sim.gate`, on its one
+rule: jogs and targets, a preset's whole reference before it starts and each of its reference
+steps while it runs, and reset's way home. The gate's watchdog watches the realized w.
 """
 
 from __future__ import annotations
@@ -25,7 +27,24 @@ from sim.controller.capsule_controller import CapsuleController, ControllerConfi
 from sim.estimation.ekf import CapsuleEKF, EKFConfig
 from sim.estimation.estimator_model import ModelAcceleration
 from sim.estimation.localization import PositionSensor, SensorConfig
-from sim.gate import GateDecision, GateLimits, JogFrame, JogKind, gate_jog, gate_target, w_at
+from sim.gate import (
+    GateBasis,
+    GateDecision,
+    GateLimits,
+    GateNotice,
+    HoldPlan,
+    JogFrame,
+    JogKind,
+    NoticeKind,
+    Predictor,
+    Watchdog,
+    check_reference,
+    judge_jog,
+    judge_target,
+    plan_route,
+    w_at,
+)
+from sim.gate_kernel import CompiledPredictor
 from sim.magnetics.dipole import aligned_heading
 from sim.params import Params, load_params
 from sim.plant.capsule import CapsulePlant
@@ -94,6 +113,9 @@ class Snapshot:
     preset: str | None
     preset_state: PresetState
     preset_progress: float
+    gate_violation: bool = False
+    w_hold: float | None = None
+    preset_reason: str | None = None
 
 
 class Simulation:
@@ -113,6 +135,14 @@ class Simulation:
         self.controller = CapsuleController(self.arm, self.params, self.config.controller)
         self._model = ModelAcceleration(self.params, self.plant.body)
         self._q_hover = hover_configuration(self.arm, self.params)
+        # The gate predicts with the controller itself, through the compiled loop.
+        self.predictor = Predictor(self.controller, CompiledPredictor(self.arm, self.params))
+        self.watchdog = Watchdog(self.config.gate.violation_delay_s)
+        self.notices: list[GateNotice] = []
+        """Decisions the gate took by itself since the caller last drained them."""
+        home = self._predict(self._q_hover, self.home_position_m, DOWN)
+        self.w_home = home.w
+        """The predicted w holding the home pose (tank centre, pointing down)."""
         self.restart()
 
     # -- lifecycle ------------------------------------------------------------------------------
@@ -135,12 +165,16 @@ class Simulation:
             start, t_s=0.0, position_std_m=0.005, config=EKFConfig(max_step_s=0.025)
         )
         self.controller.reset()
-        self._set_target(np.asarray(self.params.scene.tank_center_m, dtype=float), DOWN.copy())
+        self._t = 0.0
         self.preset: PresetRunner | None = None
+        self.preset_reason: str | None = None
+        self._route: list[tuple[np.ndarray, np.ndarray]] = []
+        self.watchdog.reset()
+        target = self.home_position_m
+        self._commit(target, DOWN.copy(), self._predict(q0, target, DOWN))
         self.estop = False
         self.localization = LocalizationStatus.OK
         self.last_step: ControlStep | None = None
-        self._t = 0.0
         self._w = w_at(self.arm, self.params, self.servo.q_rad, start)
 
     @property
@@ -153,62 +187,123 @@ class Simulation:
 
     # -- operator commands ----------------------------------------------------------------------
 
-    def gate_jog(self, kind: JogKind, frame: JogFrame, delta: np.ndarray) -> GateDecision:
-        """Judge a jog of the target; apply it when accepted.
+    @property
+    def home_position_m(self) -> np.ndarray:
+        """The home pose's position: the tank centre (its heading points down)."""
+        return np.asarray(self.params.scene.tank_center_m, dtype=float)
 
-        The prediction starts from the configuration predicted for the current target when
-        there is one (a jog lands near it: fewer iterations), else from the arm's joints.
+    @property
+    def w_threshold_max(self) -> float:
+        """The highest threshold a client may set: the home pose's w with the margin."""
+        return self.w_home * (1.0 - self.config.gate.ceiling_margin)
+
+    @property
+    def gate_violation(self) -> bool:
+        """The watchdog's verdict: the realized w stayed below the threshold too long."""
+        return self.watchdog.active
+
+    @property
+    def w_hold(self) -> float:
+        """The predicted w of the current target's holding configuration (the gate's basis)."""
+        return self._hold.w_hold
+
+    def gate_basis(self) -> GateBasis:
+        """What a motion judged now starts from (the current target's prediction, now)."""
+        return self._hold.basis(self._t)
+
+    def _predict(self, q: np.ndarray, capsule_m: np.ndarray, heading: np.ndarray):
+        return self.predictor.predict(self.config.gate, q, capsule_m, capsule_m, heading)
+
+    def gate_jog(self, kind: JogKind, frame: JogFrame, delta: np.ndarray) -> GateDecision:
+        """Judge a jog of the target on the gate's rule; apply it when accepted.
+
         Presets are the caller's business (the backend refuses jogs while one runs).
         """
-        return self._apply(
-            gate_jog(
-                self.arm, self.params, self.config.gate, self.servo.q_rad, self.ekf.position_m,
-                self.target_position_m, self.target_heading, JogKind(kind), JogFrame(frame),
-                np.asarray(delta, dtype=float), weights=self._weights(),
-                q_start_rad=self._q_predicted,
-            )
+        return self._apply(self.judge_jog(kind, frame, delta))
+
+    def judge_jog(self, kind: JogKind, frame: JogFrame, delta: np.ndarray) -> GateDecision:
+        """What :meth:`gate_jog` would answer now, without applying it (the gate preview)."""
+        return judge_jog(
+            self.predictor, self.config.gate, self.gate_basis(), self.target_position_m,
+            self.target_heading, JogKind(kind), JogFrame(frame), np.asarray(delta, dtype=float),
+            w_now=self._w, violation=self.gate_violation,
         )  # fmt: skip
 
     def gate_target(self, position_m: np.ndarray, heading: np.ndarray) -> GateDecision:
         """Judge a new target pose; apply it when accepted."""
         return self._apply(
-            gate_target(
-                self.arm, self.params, self.config.gate, self.servo.q_rad, self.ekf.position_m,
+            judge_target(
+                self.predictor, self.config.gate, self.gate_basis(),
                 np.asarray(position_m, dtype=float), np.asarray(heading, dtype=float),
-                weights=self._weights(),
+                w_now=self._w, violation=self.gate_violation,
             )
         )  # fmt: skip
 
     def _apply(self, decision: GateDecision) -> GateDecision:
         if decision.accepted:
-            self._set_target(decision.target_position_m, decision.target_heading)
-            self._q_predicted = decision.q_predicted_rad
+            self._route = []
+            self._commit(decision.target_position_m, decision.target_heading, decision.prediction)
         return decision
 
-    def _set_target(self, position_m: np.ndarray, heading: np.ndarray) -> None:
-        """A target not judged by the gate (presets, reset): no holding prediction for it."""
-        self.target_position_m = position_m
-        self.target_heading = heading
-        self._q_predicted = None
+    def _commit(self, position_m: np.ndarray, heading: np.ndarray, prediction) -> None:
+        """Make a judged pose the target, its prediction the basis of the next judgement."""
+        self.target_position_m = np.asarray(position_m, dtype=float)
+        self.target_heading = np.asarray(heading, dtype=float)
+        self._hold = HoldPlan(prediction, self._t, self.config.controller.period_s)
+
+    def _rehold(self) -> None:
+        """Predict the current target again from where its prediction is now (settings
+        changed: the controller's way there and its end may differ)."""
+        b = self.gate_basis()
+        pred = self.predictor.predict(
+            self.config.gate, b.q_rad, b.capsule_m, self.target_position_m, self.target_heading
+        )
+        self._hold = HoldPlan(pred, self._t, self.config.controller.period_s)
 
     def _weights(self) -> np.ndarray:
         if self.preset is not None and self.preset.maneuver.weights is not None:
             return np.asarray(self.preset.maneuver.weights)
         return np.asarray(self.config.controller.weights)
 
-    def start_preset(self, maneuver: Maneuver) -> None:
-        """Play a maneuver from now; its reference replaces the target while it runs."""
+    def check_preset(self, maneuver: Maneuver) -> GateDecision:
+        """Judge a maneuver's whole reference (with its weights) before it starts."""
+        return self._check_preset(maneuver)[0]
+
+    def _check_preset(self, maneuver: Maneuver):
+        ctl = self.controller
+        saved = ctl.config
+        if maneuver.weights is not None:
+            ctl.reconfigure(weights=maneuver.weights)
+        try:
+            return check_reference(
+                self.predictor, self.config.gate, self.gate_basis(), maneuver.reference,
+                maneuver.duration_s,
+            )  # fmt: skip
+        finally:
+            ctl.config = saved
+            ctl.reconfigure()
+
+    def start_preset(self, maneuver: Maneuver) -> GateDecision:
+        """Play a maneuver from now when the gate accepts its whole reference; its reference
+        then replaces the target while it runs, each step gated (:meth:`step_control`)."""
+        verdict, first = self._check_preset(maneuver)
+        if not verdict.accepted:
+            return verdict
+        self._route = []
         self.preset = PresetRunner(maneuver, self._t)
+        self.preset_reason = None
         if maneuver.weights is not None:
             self.controller.reconfigure(weights=maneuver.weights)
+        self._commit(first.target_position_m, first.target_heading, first.prediction)
+        return verdict
 
     def stop_preset(self) -> None:
-        """Stop the preset and hold where its reference was."""
+        """Stop the preset and hold its last accepted reference step (the target)."""
         if self.preset is not None:
-            ref = self.preset.reference(self._t)
-            self._set_target(ref.position_m, ref.heading)
             self.preset = None
+            self.preset_reason = None
             self.controller.reconfigure(weights=self.config.controller.weights)
+            self._rehold()
 
     def set_estop(self) -> None:
         """Freeze the arm until :meth:`reset`."""
@@ -217,12 +312,91 @@ class Simulation:
         if self.preset is not None:
             self.preset.pause(self._t)
 
-    def reset(self) -> None:
-        """Clear an e-stop: stop any preset, hold the capsule where it is estimated to be."""
+    def reset(self) -> GateDecision:
+        """Clear an e-stop, stop any preset and go home on a gated way (:func:`plan_route`).
+
+        The way is planned from where the arm and the capsule are now (the e-stop may have
+        left the prediction behind). When no way home passes the gate, the capsule holds
+        where it is estimated to be. Returns the decision on the first leg (or the refusal).
+        """
         self.estop = False
         self.stop_preset()
         self.controller.reset()
-        self._set_target(self.ekf.position_m.copy(), self.target_heading)
+        here = self.ekf.position_m.copy()
+        heading = self.target_heading
+        start = self.predictor.predict(self.config.gate, self.servo.q_rad, here, here, heading)
+        self._commit(here, heading, start)
+        legs, decisions = plan_route(
+            self.predictor, self.config.gate, self.gate_basis(), here, heading,
+            self.home_position_m, DOWN,
+        )  # fmt: skip
+        if not legs:
+            self._route = []
+            self.notices.append(
+                GateNotice(
+                    NoticeKind.ROUTE_ABANDONED,
+                    self._t,
+                    "reset: no gated way home, holding where the capsule is "
+                    f"({decisions[0].reason})",
+                    self._w,
+                )
+            )
+            return decisions[0]
+        first = decisions[0]
+        self._commit(first.target_position_m, first.target_heading, first.prediction)
+        self._route = legs[1:]
+        return first
+
+    def _advance_route(self) -> None:
+        """Reset's next leg once the current one's predicted way has ended (gated again)."""
+        if not self._route or not self._hold.settled(self._t):
+            return
+        p, h = self._route.pop(0)
+        d = judge_target(self.predictor, self.config.gate, self.gate_basis(), p, h)
+        if d.accepted:
+            self._commit(p, h, d.prediction)
+        else:
+            self._route = []
+            self.notices.append(
+                GateNotice(NoticeKind.ROUTE_ABANDONED, self._t, f"reset: {d.reason}", self._w)
+            )
+
+    def _follow_reference(self) -> np.ndarray | None:
+        """Gate the running preset's reference step; the reference's velocity when followed.
+
+        A step the gate refuses pauses the preset (with the reason, and a notice) instead of
+        being followed: the target stays at the last accepted step.
+        """
+        preset = self.preset
+        ref = preset.reference(self._t)
+        if preset.state is not PresetState.RUNNING:
+            return None
+        d = judge_target(
+            self.predictor, self.config.gate, self.gate_basis(), ref.position_m, ref.heading,
+            w_now=self._w, violation=self.gate_violation,
+        )  # fmt: skip
+        if not d.accepted:
+            self._pause_preset(f"its next reference step was refused: {d.reason}")
+            return None
+        self._commit(ref.position_m, ref.heading, d.prediction)
+        dt = self.plant.dt_s
+        ahead = preset.maneuver.reference(preset.elapsed_s(self._t) + dt)
+        return (ahead.position_m - ref.position_m) / dt
+
+    def _pause_preset(self, reason: str) -> None:
+        preset = self.preset
+        if preset is None or preset.state is not PresetState.RUNNING:
+            return
+        preset.pause(self._t)
+        self.preset_reason = f"preset {preset.name!r} paused: {reason}"
+        self.notices.append(
+            GateNotice(NoticeKind.PRESET_PAUSED, self._t, self.preset_reason, self._w)
+        )
+
+    def drain_notices(self) -> list[GateNotice]:
+        """The gate's own decisions since the last call."""
+        out, self.notices = self.notices, []
+        return out
 
     def reconfigure(self, **changes: object) -> None:
         """Change settings at run time (validated by their dataclasses); state is kept."""
@@ -239,9 +413,12 @@ class Simulation:
             self.controller.reconfigure()
         if gate is not None:
             new = replace(new, gate=gate)
+            self.watchdog.delay_s = gate.violation_delay_s
         if new.field_model != self.config.field_model:
             self.plant.field = make_field(new.field_model, self.params)
         self.config = new
+        if controller is not None or gate is not None:
+            self._rehold()
 
     # -- the loop -------------------------------------------------------------------------------
 
@@ -286,12 +463,10 @@ class Simulation:
         lost = self.ekf.time_since_update_s > cfg.localization_timeout_s
         self.localization = LocalizationStatus.LOST if lost else LocalizationStatus.OK
         v_ref = None
-        if self.preset is not None:
-            ref = self.preset.reference(self._t)
-            self._set_target(ref.position_m, ref.heading)
-            if self.preset.state is PresetState.RUNNING:
-                ahead = self.preset.maneuver.reference(self.preset.elapsed_s(self._t) + dt)
-                v_ref = (ahead.position_m - ref.position_m) / dt
+        if self.preset is not None and not (self.estop or lost):
+            v_ref = self._follow_reference()
+        elif self._route and not (self.estop or lost):
+            self._advance_route()
         if self.estop or lost:
             self.servo.hold()
             self.last_step = None
@@ -308,7 +483,19 @@ class Simulation:
         self.servo.command(step.q_command_rad)
         self.last_step = step
         self._w = step.w
+        self._watch(cfg.gate.w_threshold)
         return step
+
+    def _watch(self, threshold: float) -> None:
+        """Feed the watchdog the realized w; a violation freezes the target (a running
+        preset pauses, reset's way home stops)."""
+        notice = self.watchdog.update(self._t, self._w, threshold)
+        if notice is None:
+            return
+        self.notices.append(notice)
+        if notice.kind is NoticeKind.GATE_VIOLATION:
+            self._route = []
+            self._pause_preset("the realized w stayed below the threshold")
 
     def _fuse(self, meas) -> None:
         self._model.set_magnet(self._magnet.position_m, self._magnet.dipole)
@@ -357,4 +544,7 @@ class Simulation:
             preset=None if preset is None else preset.name,
             preset_state=PresetState.IDLE if preset is None else preset.state,
             preset_progress=0.0 if preset is None else preset.progress(self._t),
+            gate_violation=self.gate_violation,
+            w_hold=self.w_hold,
+            preset_reason=self.preset_reason,
         )

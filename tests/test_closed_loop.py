@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sim.estimation.localization import SensorConfig
-from sim.gate import GateLimits, JogFrame, JogKind
+from sim.gate import GateCode, GateLimits, JogFrame, JogKind, raises_w
 from sim.plant.fields import FieldModel
 from sim.simulation import LocalizationStatus, Simulation, SimulationConfig
 
@@ -87,40 +89,117 @@ def test_estop_freezes_the_arm_until_reset(settled) -> None:
     assert not settled.estop
 
 
-jogs = st.lists(
+MAX_STEP = {JogKind.POSITION: GateLimits().max_position_step_m,
+            JogKind.HEADING: GateLimits().max_heading_step_rad}  # fmt: skip
+
+motions = st.lists(
     st.tuples(
-        st.sampled_from([JogKind.POSITION, JogKind.HEADING]),
+        st.sampled_from([JogKind.POSITION, JogKind.HEADING, "target"]),
         st.sampled_from([JogFrame.WORLD, JogFrame.CAPSULE]),
         st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
+        st.integers(0, 50),  # pause after it [control ticks]
     ),
-    min_size=3,
-    max_size=8,
+    min_size=2,
+    max_size=7,
 )
 
 
+@pytest.fixture(scope="module")
+def hovering(params, arm) -> dict:
+    """Settled simulations to copy, per truth field."""
+    out = {}
+    for field in (FieldModel.DIPOLE, FieldModel.DISTORTED):
+        sim = Simulation(params, SimulationConfig(field_model=field, seed=5), arm=arm)
+        for _ in range(25 * 12):
+            sim.step_control()
+        out[field] = sim
+    return out
+
+
+def _delta(kind: JogKind, raw: list[float]) -> np.ndarray:
+    v = np.array(raw)
+    n = float(np.linalg.norm(v))
+    return v * (MAX_STEP[kind] / n) if n > 1.0 else v * MAX_STEP[kind]
+
+
 @settings(
-    max_examples=12,
+    max_examples=16,
     deadline=None,
     derandomize=True,  # the same sequences on every CI run
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
-@given(sequence=jogs)
-def test_accepted_jogs_keep_w_above_ninety_percent_of_the_threshold(params, arm, sequence) -> None:
-    """From a configuration above threshold, any accepted jog sequence keeps w ≥ 0.9 × threshold
-    at every control tick (threshold set just below the hover's w so that the gate works)."""
-    config = SimulationConfig(
-        field_model=FieldModel.DIPOLE, seed=5, gate=GateLimits(w_threshold=12.0)
-    )
-    sim = Simulation(params, config, arm=arm)
-    for _ in range(25 * 12):
-        sim.step_control()
-    assert sim.snapshot().w >= 12.0
-    for kind, frame, raw in sequence:
-        scale = 0.004 if kind is JogKind.POSITION else math.radians(12)
-        sim.gate_jog(kind, frame, np.array(raw) * scale)
-        for _ in range(25 * 2):
+@given(
+    field=st.sampled_from([FieldModel.DIPOLE, FieldModel.DISTORTED]),
+    fraction=st.sampled_from([0.7, 0.8, 0.9]),
+    sequence=motions,
+)
+def test_the_gate_holds_its_rule_and_the_realized_w(hovering, field, fraction, sequence) -> None:
+    """Random jogs and targets (both kinds, both frames, up to the largest sizes, random
+    pauses) at thresholds of 0.7–0.9 × the hover's predicted w:
+
+    - every accepted motion's predicted w (end and way) is above the threshold, or it raised
+      w over the current target's predicted w;
+    - a refused jog's opposite is accepted whenever its own prediction raises w;
+    - the realized w never stays below 0.9 × threshold for more than 0.5 s.
+    """
+    sim = copy.deepcopy(hovering[field])
+    threshold = fraction * sim.w_home
+    sim.reconfigure(gate=replace(sim.config.gate, w_threshold=threshold))
+    first = sim.gate_jog(JogKind.POSITION, JogFrame.WORLD, np.array([0.0, 0.0, 0.0005]))
+    # The hover's prediction is above every threshold tried: only the watchdog may refuse.
+    assert first.accepted or (first.code is GateCode.VIOLATION and sim.gate_violation), first
+    below_s = longest = 0.0
+    for kind, frame, raw, pause in sequence:
+        if kind == "target":
+            position = sim.target_position_m + 0.02 * np.array(raw)
+            heading = sim.target_heading + 0.5 * np.array(raw)
+            d = sim.gate_target(position, heading / np.linalg.norm(heading))
+        else:
+            delta = _delta(kind, raw)
+            d = sim.gate_jog(kind, frame, delta)
+            if not d.accepted and d.code is GateCode.SINGULAR:
+                back = sim.judge_jog(kind, frame, -delta)
+                if back.prediction is not None and raises_w(back.prediction, back.w_hold):
+                    assert back.accepted or back.code is not GateCode.SINGULAR, back.reason
+        if d.accepted:
+            assert d.w_gate >= threshold or d.w_predicted > d.w_hold, d
+        for _ in range(pause + 1):
             sim.step_control()
-            assert sim.snapshot().w >= 0.9 * 12.0
+            below = sim.snapshot().w < 0.9 * threshold
+            below_s = below_s + sim.config.controller.period_s if below else 0.0
+            longest = max(longest, below_s)
+    assert longest <= 0.5, longest
+
+
+def test_realized_w_after_a_settled_jog_is_the_predicted_w(params, arm) -> None:
+    """The prediction is the controller: after an accepted jog has settled, the realized w
+    (mean over 1 s) is within 10 % of ``w_predicted`` at the median and 15 % at worst, with
+    the default 0.5 mm noise and the distorted truth field."""
+    sim = Simulation(params, SimulationConfig(seed=7), arm=arm)
+    assert sim.config.field_model is FieldModel.DISTORTED and sim.config.sensor.noise_std_m > 0
+    for _ in range(25 * 15):
+        sim.step_control()
+    jogs = [
+        (JogKind.POSITION, JogFrame.WORLD, [0.005, 0, 0]),
+        (JogKind.POSITION, JogFrame.WORLD, [0, -0.008, 0]),
+        (JogKind.HEADING, JogFrame.WORLD, [math.radians(10), 0, 0]),
+        (JogKind.HEADING, JogFrame.WORLD, [0, math.radians(-12), 0]),
+        (JogKind.POSITION, JogFrame.CAPSULE, [0.004, 0.004, 0]),
+        (JogKind.HEADING, JogFrame.WORLD, [math.radians(-15), 0, 0]),
+    ]
+    errors = []
+    for kind, frame, delta in jogs:
+        d = sim.gate_jog(kind, frame, np.array(delta))
+        assert d.accepted, d.reason
+        for _ in range(25 * 4):
+            sim.step_control()
+        w = []
+        for _ in range(25):
+            sim.step_control()
+            w.append(sim.snapshot().w)
+        errors.append(abs(float(np.mean(w)) - d.w_predicted) / d.w_predicted)
+    print([round(100 * e, 1) for e in errors])
+    assert np.median(errors) <= 0.10 and max(errors) <= 0.15, errors
 
 
 def test_heading_damping_keeps_the_wrist_calm_under_localization_noise(params, arm) -> None:

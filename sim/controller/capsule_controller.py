@@ -267,6 +267,17 @@ class CapsuleController:
         self._q_hi = (self.arm.q_upper_rad - margin).tolist()
         self._dq_cap = (self.arm.qd_max_rad_s * cfg.period_s).tolist()
 
+    def step_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The live limits :meth:`joint_step` enforces, for a compiled copy of the step
+        (:mod:`sim.gate_kernel`, bound to it by a test): (W⁻¹ diagonal, lower and upper joint
+        limits with the margin [rad], the largest joint step per tick [rad])."""
+        return (
+            self._w_inv.copy(),
+            np.array(self._q_lo),
+            np.array(self._q_hi),
+            np.array(self._dq_cap),
+        )
+
     def reconfigure(self, **changes: object) -> None:
         """Replace some settings (validated); the integral state is kept."""
         self.config = replace(self.config, **changes)
@@ -331,11 +342,22 @@ class CapsuleController:
         ):
             if np.shape(vec) != (3,):
                 raise ShapeError(name, vec, "a 3-vector")
-        cfg = self.config
         jac = system_jacobians(self.arm, self.params, q_rad, p_est_m)
+        f_wanted = self.wanted_force(p_est_m, v_est_m_s, p_target_m, integrate, v_target_m_s)
+        return self.joint_step(q_rad, jac, f_wanted, h_target)
+
+    def joint_step(
+        self, q_rad: np.ndarray, jac: SystemJacobians, f_wanted_n: np.ndarray, h_target: np.ndarray
+    ) -> ControlStep:
+        """Steps 2–5 of a tick for a wanted total force ``f_wanted_n`` [N] at the
+        linearization ``jac`` (at ``q_rad``): the joint step with the live settings (W, r, λ,
+        the caps on δf_d and δh_d, joint locking, speed limits). Reads no state of its own
+        but the settings, so the gate iterates it to predict where the controller goes
+        (:mod:`sim.gate`)."""
+        cfg = self.config
         f_model = jac.f_m_n + self._f_w
         h_model = jac.h_hat
-        f_wanted = self.wanted_force(p_est_m, v_est_m_s, p_target_m, integrate, v_target_m_s)
+        f_wanted = f_wanted_n
         delta_f = f_wanted - f_model
         df_norm = math.sqrt(float(delta_f @ delta_f))
         if df_norm > cfg.max_force_change_n:

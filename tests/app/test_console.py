@@ -67,7 +67,7 @@ def test_a_hold_is_refreshed_by_the_console_until_released(setup) -> None:
     console.end_hold(TAB, UP)
     held = [c for c in jogs(backend) if c.hold]
     assert len(held) >= 5, "refreshes should come every 0.1 s, browser ticks or not"
-    assert all(c.delta == jog.held_delta(UP, 0.001) for c in held)
+    assert all(c.delta == jog.held_delta(UP, 0.001, 25.0) for c in held)
     n = len(jogs(backend))
     time.sleep(0.4)
     assert len(jogs(backend)) == n, "no refresh after the release"

@@ -29,10 +29,19 @@ def test_heading_steps_are_radians_about_x_and_y() -> None:
     assert yaw.delta(jog.step_si(yaw.kind, "10")) == pytest.approx((0, math.radians(10), 0))
 
 
-def test_held_delta_moves_steps_per_second() -> None:
+@pytest.mark.parametrize("rate_hz", [25.0, 50.0, 10.0])
+def test_held_delta_moves_steps_per_second_at_the_backend_rate(rate_hz: float) -> None:
+    """The control rate is the backend's (``State.control_rate_hz``), not a guess."""
     button = jog.POSITION_BUTTONS[0]
-    per_tick = jog.held_delta(button, 0.001)[0]
-    assert per_tick * jog.CONTROL_RATE_HZ == pytest.approx(jog.HOLD_STEPS_PER_S * 0.001)
+    per_tick = jog.held_delta(button, 0.001, rate_hz)[0]
+    assert per_tick * rate_hz == pytest.approx(jog.HOLD_STEPS_PER_S * 0.001)
+    assert per_tick == pytest.approx(jog.HOLD_STEPS_PER_S * 0.001 / rate_hz)
+
+
+def test_the_buttons_are_the_protocol_list() -> None:
+    """The console's buttons and the backend's preview come from one list."""
+    labels = [b.label for b in (*jog.POSITION_BUTTONS, *jog.HEADING_BUTTONS)]
+    assert labels == [b.label for b in proto.JOG_BUTTONS] and len(labels) == 12
 
 
 def test_a_click_is_not_a_hold() -> None:

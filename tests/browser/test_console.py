@@ -103,26 +103,71 @@ def test_holding_a_jog_button_moves_continuously(page: Any, stack: Stack) -> Non
     h.wait_for(still, "the held jog to stop", timeout_s=5.0, poll_s=0.0)
 
 
-def test_heading_jogs_into_the_wrist_singularity_are_refused(page: Any, stack: Stack) -> None:
-    go_home(page, stack)
-    h.choose(page, "Step (°)", "10")
-    refused = page.locator("li", has_text="Pitch +")
-    for _ in range(12):
-        before = stack.probe.state.target_heading
-        h.button(page, "Pitch +").click()
-        h.wait_for(
-            lambda before=before: refused.count() > 0 or stack.probe.state.target_heading != before,
-            "the heading jog's outcome",
-        )
-        if refused.count():
+def set_threshold(page: Any, stack: Stack, value: float) -> None:
+    """Type a threshold (one decimal, as the input's step) into the Gate tab; wait for it."""
+    h.open_tab(page, "Gate")
+    box = page.get_by_label("Threshold w", exact=True)
+    box.wait_for()
+    for attempt in range(3):  # a tab still opening may swallow the first typing
+        box.fill(f"{value:.1f}")
+        box.press("Enter")
+        box.blur()
+        try:
+            stack.probe.wait_state(
+                lambda st: abs(st.w_threshold - value) < 0.06,
+                f"the threshold {value:.1f}",
+                timeout_s=8.0,
+            )
             break
-    text = refused.first.text_content()
-    assert "gate" in text, text
-    assert "w now" in text, text
-    # The refusal is also notified in the tab, with the gate's reason.
-    assert page.locator(".mantine-Notification-root", has_text="Refused: jog Pitch +").count() >= 1
-    tilt = math.degrees(math.acos(-stack.probe.state.target_heading[2]))
-    assert 5.0 < tilt < 90.0, f"refused only after {tilt:.0f}° of tilt"
+        except AssertionError:
+            if attempt == 2:
+                raise
+    h.open_tab(page, "Drive")
+
+
+def pitch_until(page: Any, stack: Stack, stop) -> int:
+    """Click Pitch + (10° steps) until ``stop(state)``; the number of clicks."""
+    h.choose(page, "Step (°)", "10")
+    for k in range(1, 13):
+        before = stack.probe.state.target_heading
+        h.button(page, "Pitch +").click(force=True)
+        stack.probe.wait_state(lambda s, b=before: s.target_heading != b, "the pitch jog")
+        stack.probe.wait_state(lambda s: s.tracking_error_m < 0.004, "the capsule to follow", 30.0)
+        if stop(stack.probe.state):
+            return k
+    raise AssertionError("the pitch jogs never reached the wanted pose")
+
+
+def test_heading_jogs_into_the_wrist_singularity_are_refused(page: Any, stack: Stack) -> None:
+    """Pitching the hover's heading toward horizontal +y lowers w; with the threshold at 15
+    the gate refuses the jog that would cross it, with its reason and w."""
+    go_home(page, stack)
+    set_threshold(page, stack, 15.0)
+    try:
+        h.choose(page, "Step (°)", "10")
+        refused = page.locator("li", has_text="Pitch +")
+        for _ in range(12):
+            before = stack.probe.state.target_heading
+            h.button(page, "Pitch +").click(force=True)
+            h.wait_for(
+                lambda before=before: (
+                    refused.count() > 0 or stack.probe.state.target_heading != before
+                ),
+                "the heading jog's outcome",
+            )
+            if refused.count():
+                break
+            stack.probe.wait_state(lambda s: s.tracking_error_m < 0.004, "settled", 30.0)
+        text = refused.first.text_content()
+        assert "gate" in text, text
+        assert "w now" in text, text
+        # The refusal is also notified in the tab, with the gate's reason.
+        notice = page.locator(".mantine-Notification-root", has_text="Refused: jog Pitch +")
+        assert notice.count() >= 1
+        tilt = math.degrees(math.acos(-stack.probe.state.target_heading[2]))
+        assert 5.0 < tilt < 90.0, f"refused only after {tilt:.0f}° of tilt"
+    finally:
+        set_threshold(page, stack, 2.0)
     go_home(page, stack)
 
 
@@ -218,4 +263,50 @@ def test_screenshot_for_the_readme(page: Any, stack: Stack, tmp_path: Path) -> N
     page.screenshot(path=str(out))
     assert out.stat().st_size > 50_000
     (h.ROOT / "assets" / "console.png").write_bytes(out.read_bytes())
+    go_home(page, stack)
+
+
+def _preview_codes(page: Any) -> dict[str, str]:
+    """The gate preview's verdict per jog button, as the page shows it."""
+    spans = page.locator("#magcap-preview span[data-label]")
+    return {
+        spans.nth(i).get_attribute("data-label"): spans.nth(i).get_attribute("data-code")
+        for i in range(spans.count())
+    }
+
+
+def test_the_gate_preview_marks_the_buttons_before_a_click(page: Any, stack: Stack) -> None:
+    """With the threshold just above the current target's predicted w, the buttons that
+    would lower w show "would be refused" (and clicking one is refused); one that would raise
+    it shows allowed, and clicking it moves the target."""
+    go_home(page, stack)
+    # Pitch away from the hover until w is well below the ceiling (0.9 × the home pose's w).
+    pitch_until(page, stack, lambda s: s.w_hold < 0.8 * s.w_threshold_max)
+    stack.probe.wait_state(lambda s: True, "a fresh state")
+    threshold = round(stack.probe.state.w_hold + 0.3, 1)
+    set_threshold(page, stack, threshold)
+    try:
+        codes = h.wait_for(
+            lambda: (c := _preview_codes(page)) and "refused" in c.values() and c,
+            "a button marked would be refused",
+            timeout_s=20.0,
+        )
+        assert len(codes) == 12, codes
+        assert "would be refused" in page.locator("#magcap-preview").text_content()
+        refused = next(label for label, code in codes.items() if code == "refused")
+        before = stack.probe.state.target_position, stack.probe.state.target_heading
+        h.button(page, refused).click(force=True)
+        page.locator(".mantine-Notification-root", has_text=f"Refused: jog {refused}").wait_for()
+        now = stack.probe.state
+        assert (now.target_position, now.target_heading) == before
+        allowed = [label for label, code in codes.items() if code in ("ok", "near")]
+        assert allowed, codes
+        h.button(page, allowed[0]).click(force=True)
+        stack.probe.wait_state(
+            lambda st: (st.target_position, st.target_heading) != before,
+            f"the allowed jog {allowed[0]} to move the target",
+            timeout_s=10.0,
+        )
+    finally:
+        set_threshold(page, stack, 2.0)
     go_home(page, stack)

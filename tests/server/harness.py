@@ -129,6 +129,8 @@ class Client:
             self.session.declare_subscriber(proto.KEY_EVENTS, self._on_event),
         ]
         self._seq = 0
+        self.lease_token: str | None = None
+        """The token of the lease this client took (sent with its lease-gated commands)."""
 
     def __enter__(self) -> Client:
         return self
@@ -187,10 +189,16 @@ class Client:
         return proto.decode_reply(replies[0].ok.payload)
 
     def cmd(self, command: str, /, **fields: Any) -> proto.Reply:
-        """Send a command as this client, with the next ``seq`` (unless given)."""
+        """Send a command as this client, with the next ``seq`` (unless given) and the lease
+        token it holds (unless ``token`` is given; ``token=None`` sends none)."""
         body = {"client": self.id, **fields}
         if command != "lease" or "seq" in fields:
             body.setdefault("seq", self.next_seq())
+        gated = command not in ("estop", "lease") or fields.get("action") == "release"
+        if gated and "token" not in fields and self.lease_token is not None:
+            body["token"] = self.lease_token
+        if body.get("token", 0) is None:
+            del body["token"]
         reply = self.ask(command, body)
         if "seq" in body:
             assert reply.seq == body["seq"], (reply, body)
@@ -200,11 +208,13 @@ class Client:
         reply = wait_for(
             lambda: (r := self.cmd("lease", action="take")).accepted and r, "the lease", 10.0
         )
-        assert reply.accepted
+        assert reply.accepted and reply.token
+        self.lease_token = reply.token
         self.wait_state(lambda s: s.lease == self.id, 5.0)
 
     def release_lease(self) -> None:
         assert self.cmd("lease", action="release").accepted
+        self.lease_token = None
 
     def jog(self, kind: str, delta: tuple[float, float, float], **fields: Any) -> proto.Reply:
         return self.cmd(

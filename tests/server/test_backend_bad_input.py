@@ -51,6 +51,14 @@ def env(tmp_path_factory: pytest.TempPathFactory):
         assert "Traceback" not in proc.log()
 
 
+def with_token(op: Client, payload: bytes | None) -> bytes | None:
+    """The holder's payloads carry its lease token (the defect under test is another one)."""
+    head = b'{"client": "%s"' % HOLDER.encode()
+    if payload is None or not payload.startswith(head) or op.lease_token is None:
+        return payload
+    return b'{"token": "%s", ' % op.lease_token.encode() + payload[1:]
+
+
 def refused(reply: proto.Reply, code: proto.RejectCode | None = None) -> None:
     assert not reply.accepted, reply
     assert isinstance(reply.reason, str) and reply.reason, reply
@@ -86,6 +94,10 @@ BAD = [
     ("jog", raw(JOG, delta=[0.5, 0, 0]), C.OVERSIZED, "exceeds"),
     ("jog", raw(JOG, kind="heading", delta=[3.0, 0, 0]), C.OVERSIZED, "exceeds"),
     ("jog", raw(JOG, client="intruder"), C.NOT_LEASE_HOLDER, "lease"),
+    ("jog", raw({"seq": 1, **JOG}), C.NOT_LEASE_HOLDER, "token"),  # the holder's id, no token
+    ("jog", raw(JOG)[:-1] + b', "client": "x"}', C.MALFORMED, "duplicate key"),
+    ("config", raw({"client": HOLDER, "seq": 1, "r": 1e-300}), C.OUT_OF_RANGE, "range"),
+    ("config", raw({"client": HOLDER, "seq": 1, "weights": [1e308] * 6}), C.OUT_OF_RANGE, "range"),
     ("jog", raw(JOG, client="a/b"), C.MALFORMED, "client"),
     ("jog", b"{" + b" " * (proto.MAX_PAYLOAD_BYTES + 1) + b"}", C.PAYLOAD_TOO_LARGE, "exceeds"),
     ("target", raw(TARGET, heading=[0, 0, -2]), C.OUT_OF_RANGE, "unit"),
@@ -99,8 +111,10 @@ BAD = [
      C.NOT_LEASE_HOLDER, "lease"),
     ("config", raw({"client": HOLDER, "seq": 1, "gain": 2}), C.MALFORMED, "gain"),
     ("config", raw({"client": HOLDER, "seq": 1, "w_threshold": -1}), C.OUT_OF_RANGE, ""),
-    ("config", raw({"client": HOLDER, "seq": 1, "localization_hz": 1e6}), C.OUT_OF_RANGE, "rate"),
-    ("config", raw({"client": HOLDER, "seq": 1, "noise_std_m": 3.0}), C.OUT_OF_RANGE, "noise"),
+    ("config", raw({"client": HOLDER, "seq": 1, "localization_hz": 1e6}), C.OUT_OF_RANGE,
+     "[1, 500] Hz"),
+    ("config", raw({"client": HOLDER, "seq": 1, "noise_std_m": 3.0}), C.OUT_OF_RANGE,
+     "noise_std_m"),
     ("config", raw({"client": HOLDER, "seq": 1, "field_model": "ether"}), C.MALFORMED, ""),
     ("config", raw({"client": HOLDER, "seq": 1, "weights": [1, 1, 1, 0, 1, 1]}), C.OUT_OF_RANGE,
      "weights"),
@@ -117,7 +131,7 @@ BAD = [
 @pytest.mark.parametrize(("key", "payload", "code", "text"), BAD)
 def test_each_bad_input_is_refused_with_its_reason(env, key, payload, code, text) -> None:
     op, _ = env
-    replies = op.ask_raw(key, payload)
+    replies = op.ask_raw(key, with_token(op, payload))
     assert len(replies) == 1 and replies[0].ok is not None, replies
     reply = proto.decode_reply(replies[0].ok.payload)
     refused(reply, code)
@@ -258,7 +272,7 @@ def mutated_command(draw) -> tuple[str, bytes]:
 def test_fuzzed_commands_with_one_defect_are_refused(env, command: tuple[str, bytes]) -> None:
     op, _ = env
     key, payload = command
-    refused(op.ask(key, payload))
+    refused(op.ask(key, with_token(op, payload)))
 
 
 def test_presets_named_in_the_fuzzer_are_not_real() -> None:

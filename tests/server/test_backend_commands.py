@@ -72,10 +72,14 @@ def test_jogs_toward_the_wrist_singularity_are_refused_and_a_jog_back_accepted(o
     assert not refused.accepted, figures
     assert refused.code == C.GATE, refused
     threshold = op.latest().w_threshold
-    assert refused.w_predicted < threshold <= refused.w_now, refused
+    # Predicted against predicted: the way or the end below the threshold, the current
+    # target's predicted w (the basis) above it.
+    w_gate = min(refused.w_predicted, refused.w_along)
+    assert w_gate < threshold <= refused.w_hold, refused
     assert "threshold" in refused.reason and f"{threshold:.2f}" in refused.reason
-    assert f"{refused.w_now:.2f}" in refused.reason
+    assert f"{refused.w_hold:.2f}" in refused.reason and f"{w_gate:.2f}" in refused.reason
     assert len(replies) >= 4 and all(r.accepted for r in replies[:-1])
+    assert all(min(r.w_predicted, r.w_along) >= threshold for r in replies[:-1])
     # Every decision was published on magcap/events too, with its figures.
     wait_for(
         lambda: any(
@@ -88,7 +92,7 @@ def test_jogs_toward_the_wrist_singularity_are_refused_and_a_jog_back_accepted(o
     # The target did not move with the refused jog; the way back is open.
     back = op.jog("heading", tuple(-x for x in step))
     assert back.accepted, back
-    assert back.w_predicted >= threshold > refused.w_predicted
+    assert back.w_predicted > back.w_hold and back.w_predicted >= threshold > w_gate
     # Home again for the other tests.
     go_home(op)
 
@@ -210,7 +214,7 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     assert op.cmd("config", field_model="dipole").accepted
     op.wait_state(lambda s: s.field_model == proto.FieldModelName.DIPOLE)
     bad = op.cmd("config", localization_hz=5000.0)
-    assert not bad.accepted and bad.code == C.OUT_OF_RANGE and "rate_hz" in bad.reason
+    assert not bad.accepted and bad.code == C.OUT_OF_RANGE and "[1, 500] Hz" in bad.reason
     unknown = op.cmd("config", gain=3.0)
     assert not unknown.accepted and unknown.code == C.MALFORMED and "gain" in unknown.reason
     nothing = op.cmd("config")
@@ -222,6 +226,45 @@ def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> 
     ).accepted  # fmt: skip
     settle(op, 3.0)
     op.wait_state(levitating, 30.0)
+
+
+def test_the_threshold_stays_between_its_floor_and_ceiling(op: Client) -> None:
+    """No client can switch the gate off (that takes --allow-gate-off on the backend), nor
+    set it above the home pose's w with its margin (reset always has a gated way home)."""
+    s = op.latest()
+    assert s.w_threshold_min == 1.0 and s.w_threshold_max is not None
+    assert s.w_threshold_max < s.w_hold * 1.5  # of the order of the hover's w
+    off = op.cmd("config", w_threshold=0.0)
+    assert not off.accepted and off.code == C.OUT_OF_RANGE and "--allow-gate-off" in off.reason
+    low = op.cmd("config", w_threshold=0.5)
+    assert not low.accepted and "--w-threshold-min" in low.reason
+    high = op.cmd("config", w_threshold=s.w_threshold_max * 1.01)
+    assert not high.accepted and high.code == C.OUT_OF_RANGE and "home" in high.reason
+    assert op.latest().w_threshold == s.w_threshold
+    assert op.cmd("config", w_threshold=s.w_threshold_max).accepted
+    assert op.cmd("config", w_threshold=s.w_threshold).accepted
+
+
+def test_a_preset_that_would_cross_the_threshold_is_refused_at_start(op: Client) -> None:
+    """The heading preset turns the capsule horizontal, where w falls far: at 0.8 x the
+    hover's w it is refused before it starts, with the time, position and w of its first
+    offending point; at the default threshold it runs."""
+    go_home(op)
+    s = settle(op, 10.0)  # the current target's predicted way has ended: the basis is home
+    assert op.cmd("config", w_threshold=0.8 * s.w_hold).accepted
+    try:
+        refused = op.cmd("preset", action="start", name="heading")
+        assert not refused.accepted and refused.code == C.GATE, refused
+        t = float(refused.reason.split("t = ")[1].split(" s")[0])
+        assert 0.0 < t < 20.0, refused.reason
+        assert "position [" in refused.reason and ", w " in refused.reason
+        assert op.latest().preset is None
+    finally:
+        assert op.cmd("config", w_threshold=s.w_threshold).accepted
+    started = op.cmd("preset", action="start", name="singular-levitate")
+    assert started.accepted, started  # the singular presets keep force control
+    assert op.cmd("preset", action="stop").accepted
+    go_home(op)
 
 
 def test_localization_loss_holds_the_arm_and_refuses_motion(tmp_path) -> None:

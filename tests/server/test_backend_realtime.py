@@ -208,5 +208,6 @@ def test_flood_of_bad_commands_keeps_state_at_rate(port: int) -> None:
         # Still answering promptly afterwards.
         with Client(port, "after-flood") as d:
             reply = d.cmd("lease", action="take")
-            assert reply.accepted
+            assert reply.accepted and reply.token
+            d.lease_token = reply.token
             d.release_lease()

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from server import protocol as proto
 from server.commands import CommandHandler
@@ -46,15 +49,19 @@ def parts(sim: Simulation):
         PresetFactory(sim.params), w_now=lambda: 12.5,
     )  # fmt: skip
     lease.token_appeared("op")
-    assert lease.take("op").accepted
+    taken = lease.take("op")
+    assert taken.accepted
+    handler.test_token = taken.token
     yield handler, clock
     sim.reset()
     sim.target_position_m = np.asarray(sim.params.scene.tank_center_m, dtype=float)
 
 
-def send(handler: CommandHandler, name: str, **fields) -> proto.Reply:
-    body = {"client": "op", "seq": 9, **fields}
-    outcome = handler.handle(f"magcap/cmd/{name}", json.dumps(body).encode())
+def send(handler: CommandHandler, command: str, /, **fields) -> proto.Reply:
+    body = {"client": "op", "seq": 9, "token": handler.test_token, **fields}
+    if body["token"] is None:
+        del body["token"]
+    outcome = handler.handle(f"magcap/cmd/{command}", json.dumps(body).encode())
     assert (
         outcome.event.seq == outcome.reply.seq and outcome.event.accepted == outcome.reply.accepted
     )
@@ -145,7 +152,7 @@ def test_a_held_jog_ends_with_its_holder(parts, sim) -> None:
 
 def test_an_orphan_lease_is_freed_with_an_event(parts) -> None:
     handler, clock = parts
-    handler.lease.release("op")
+    assert handler.lease.release("op", handler.test_token).accepted
     assert handler.lease.take("ghost").accepted  # no liveliness token for it
     clock.t += 10.0
     events = handler.before_tick()
@@ -160,3 +167,125 @@ def test_estop_is_open_to_anyone_and_cancels_a_hold(parts, sim) -> None:
     assert out.reply.accepted and out.event.client == "passer-by"
     assert sim.estop and handler.deadman.active is None
     assert send(handler, "reset").accepted and not sim.estop
+
+
+def test_the_holder_id_without_its_token_is_refused(parts) -> None:
+    """Impersonation: the holder's id is public, so a command in its name without the token,
+    or with a wrong one, is refused, and so is releasing or re-taking its lease."""
+    handler, clock = parts
+    for token in (None, "x" * 32, handler.test_token[:-2]):
+        for name, fields in (
+            ("jog", {"kind": "position", "frame": "world", "delta": [0, 0, 0.0005]}),
+            ("target", {"position": [0, 0, 0.2], "heading": [0, 0, -1]}),
+            ("preset", {"action": "start", "name": "raster"}),
+            ("reset", {}),
+            ("config", {"w_threshold": 3.0}),
+        ):
+            clock.t += 1.0  # a fresh bucket: this test is not about floods
+            reply = send(handler, name, token=token, **fields)
+            assert not reply.accepted and reply.code == C.NOT_LEASE_HOLDER, (name, reply)
+            assert "token" in reply.reason
+    release = send(handler, "lease", action="release", token=None)
+    assert not release.accepted and release.code == C.NOT_LEASE_HOLDER
+    take = send(handler, "lease", action="take", token=None)
+    assert not take.accepted and take.code == C.LEASE_HELD and take.token is None
+    assert handler.lease.holder == "op" and jog(handler).accepted
+
+
+def test_a_token_from_a_released_lease_is_refused(parts) -> None:
+    handler, _ = parts
+    old = handler.test_token
+    assert send(handler, "lease", action="release").accepted
+    taken = send(handler, "lease", action="take", token=None)
+    assert taken.accepted and taken.token and taken.token != old
+    stale = jog(handler, token=old)
+    assert not stale.accepted and stale.code == C.NOT_LEASE_HOLDER
+    handler.test_token = taken.token
+    assert jog(handler).accepted
+
+
+def test_the_token_is_in_the_take_reply_only(parts) -> None:
+    handler, _ = parts
+    assert send(handler, "lease", action="release").accepted
+    outcome = handler.handle(
+        "magcap/cmd/lease", json.dumps({"client": "op", "action": "take"}).encode()
+    )
+    token = outcome.reply.token
+    assert outcome.reply.accepted and token and len(token) >= 22
+    assert token not in proto.encode(outcome.event).decode()
+    handler.test_token = token
+    assert jog(handler).token is None
+
+
+def test_a_flood_in_the_holder_name_does_not_spend_its_budget(parts) -> None:
+    """Buckets count per sender that cannot be forged: the holder's token."""
+    handler, _ = parts
+    flood = [jog(handler, token=None) for _ in range(20)]
+    assert all(not r.accepted for r in flood)
+    assert {r.code for r in flood[5:]} == {C.RATE_LIMITED}  # the flood's own bucket ran dry
+    assert all(jog(handler).accepted for _ in range(5))  # the holder's is untouched
+
+
+def test_duplicate_keys_are_refused(parts) -> None:
+    handler, _ = parts
+    body = (
+        f'{{"client": "op", "seq": 3, "token": "{handler.test_token}", "kind": "position",'
+        ' "frame": "world", "delta": [0, 0, 0.0005], "delta": [0, 0, 0.02]}'
+    )
+    reply = handler.handle("magcap/cmd/jog", body.encode()).reply
+    assert not reply.accepted and reply.code == C.MALFORMED
+    assert "duplicate key `delta`" in reply.reason
+    assert reply.seq == 3
+
+
+def test_the_gate_is_switched_off_only_from_the_backend_command_line(parts, sim) -> None:
+    handler, clock = parts
+    off = send(handler, "config", w_threshold=0.0)
+    assert not off.accepted and off.code == C.OUT_OF_RANGE and "--allow-gate-off" in off.reason
+    gate = sim.config.gate
+    sim.reconfigure(gate=replace(gate, w_threshold_min=0.0))  # what --allow-gate-off does
+    try:
+        assert send(handler, "config", w_threshold=0.0).accepted
+        assert sim.config.gate.w_threshold == 0.0
+    finally:
+        sim.reconfigure(gate=gate)
+
+
+in_range = st.fixed_dictionaries(
+    {},
+    optional={
+        "localization_hz": st.floats(1.0, 500.0),
+        "noise_std_m": st.floats(0.0, 0.01),
+        "weights": st.lists(st.floats(1e-3, 1e3), min_size=6, max_size=6),
+        "r": st.floats(math.radians(1.0), math.radians(180.0)),
+        "heading_damping": st.floats(0.0, 10.0),
+        "field_model": st.sampled_from(["dipole", "cylinder", "distorted"]),
+    },
+).filter(bool)
+
+
+@settings(
+    max_examples=12,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(changes=in_range)
+def test_every_in_range_setting_keeps_the_loop_running(parts, sim, changes) -> None:
+    """Random settings inside the documented ranges are accepted, and the loop then runs for
+    2 s without an exception (which would engage the e-stop)."""
+    handler, clock = parts
+    clock.t += 10.0  # a fresh flood bucket
+    original = sim.config
+    try:
+        reply = send(handler, "config", **changes)
+        assert reply.accepted, (changes, reply)
+        for _ in range(50):
+            sim.step_control()  # raises on a setting the controller cannot run with
+            assert not sim.estop
+        assert all(math.isfinite(x) for x in sim.q_rad)
+    finally:
+        sim.reconfigure(
+            sensor=original.sensor, controller=original.controller, field_model=original.field_model
+        )
+        sim.controller.reconfigure(weights=original.controller.weights)

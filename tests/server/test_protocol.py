@@ -57,6 +57,7 @@ def example_state(seq: int = 1) -> proto.State:
         lease="console-1",
         q_lower=(-6.28,) * 6,
         q_upper=(6.28,) * 6,
+        control_rate_hz=25.0,
     )
 
 
@@ -93,7 +94,15 @@ COMMANDS: list[Any] = [
         r=0.05,
     ),
     proto.LeaseCommand(client="a", action=proto.LeaseAction.TAKE),
-    proto.LeaseCommand(client="a", action=proto.LeaseAction.RELEASE, seq=10),
+    proto.LeaseCommand(client="a", action=proto.LeaseAction.RELEASE, seq=10, token="t0k-en_1"),
+    proto.PreviewCommand(
+        client="a",
+        seq=11,
+        token="abc",
+        frame=proto.JogFrame.CAPSULE,
+        position_step=0.001,
+        heading_step=0.05,
+    ),
 ]
 
 
@@ -117,7 +126,7 @@ def test_key_expressions() -> None:
     assert proto.KEY_EVENTS == "magcap/events"
     assert proto.KEY_ALIVE_SIM == "magcap/alive/sim"
     assert {n.value for n in proto.CommandName} == {
-        "jog", "target", "preset", "estop", "reset", "config", "lease",
+        "jog", "target", "preset", "estop", "reset", "config", "lease", "preview",
     }  # fmt: skip
     for name in proto.CommandName:
         key = proto.cmd_key(name)
@@ -228,7 +237,7 @@ def test_reply_json_always_has_the_design_keys() -> None:
     accepted = json.loads(proto.encode(proto.Reply.accept(1)))
     assert accepted == {
         "seq": 1, "accepted": True, "reason": None, "w_now": None, "w_predicted": None,
-        "code": None,
+        "code": None, "w_hold": None, "token": None, "w_along": None,
     }  # fmt: skip
     rejected = json.loads(
         proto.encode(proto.Reply.reject(None, proto.RejectCode.RATE_LIMITED, "flood"))
@@ -319,7 +328,11 @@ BAD_INPUTS = [
     ("jog", "a string", C.MALFORMED, "bytes"),
     ("jog", 12, C.MALFORMED, "bytes"),
     ("jog", b" " * (proto.MAX_PAYLOAD_BYTES + 1), C.PAYLOAD_TOO_LARGE, "exceeds"),
-    ("jog", b'{"x":' + b"[" * 30_000 + b"]" * 30_000 + b"}", C.MALFORMED, "`x`"),
+    ("jog", b'{"x":' + b"[" * 30_000 + b"]" * 30_000 + b"}", C.MALFORMED, "nested too deeply"),
+    ("jog", with_(JOG)[:-1] + b', "client": "b"}', C.MALFORMED, "duplicate key `client`"),
+    ("jog", with_(JOG)[:-1] + b', "delta": [0, 0, 0]}', C.MALFORMED, "duplicate key `delta`"),
+    ("jog", with_(JOG, token=""), C.MALFORMED, "`token`"),
+    ("jog", with_(JOG, token="a b"), C.MALFORMED, "`token`"),
     ("target", b'{"client":"a","seq":1,"position":[0,0,0.2],"heading":[0,0,2]}', C.OUT_OF_RANGE,
      "`heading`"),
     ("target", b'{"client":"a","seq":1,"position":[0,0,0.2],"heading":[0,0,0]}', C.OUT_OF_RANGE,
@@ -345,6 +358,18 @@ BAD_INPUTS = [
     ("config", b'{"client":"a","seq":1,"weights":[1,1,1,1,1,0]}', C.OUT_OF_RANGE, "`weights[5]`"),
     ("config", b'{"client":"a","seq":1,"weights":[1,1,1,1,-1,1]}', C.OUT_OF_RANGE, "`weights[4]`"),
     ("config", b'{"client":"a","seq":1,"gain":2}', C.MALFORMED, "`gain`"),
+    # The documented ranges: r 1-180 deg/s, weights 1e-3..1e3, localization 1-500 Hz, noise 10 mm.
+    ("config", b'{"client":"a","seq":1,"r":1e-300}', C.OUT_OF_RANGE, "[0.0174533, 3.14159]"),
+    ("config", b'{"client":"a","seq":1,"r":3.2}', C.OUT_OF_RANGE, "`r`"),
+    ("config", b'{"client":"a","seq":1,"weights":[1,1,1,1,1,5e-324]}', C.OUT_OF_RANGE,
+     "`weights[5]`"),
+    ("config", b'{"client":"a","seq":1,"weights":[1e308,1,1,1,1,1]}', C.OUT_OF_RANGE,
+     "`weights[0]`"),
+    ("config", b'{"client":"a","seq":1,"localization_hz":501}', C.OUT_OF_RANGE, "[1, 500] Hz"),
+    ("config", b'{"client":"a","seq":1,"noise_std_m":0.011}', C.OUT_OF_RANGE, "`noise_std_m`"),
+    ("config", b'{"client":"a","seq":1,"heading_damping":11}', C.OUT_OF_RANGE, "[0, 10]"),
+    ("preview", b'{"client":"a","seq":1,"frame":"world","position_step":0,"heading_step":0.1}',
+     C.OUT_OF_RANGE, "`position_step`"),
     ("lease", b'{"client":"a","action":"grab"}', C.MALFORMED, "`action`"),
     ("lease", b'{"action":"take"}', C.MALFORMED, "`client`"),
     ("lease", b'{"client":"a","action":"take","seq":-3}', C.OUT_OF_RANGE, "`seq`"),

@@ -63,11 +63,14 @@ def test_record_then_replay_round_trip(tmp_path: Path) -> None:
     path = tmp_path / "session.jsonl"
     with backend(tmp_path, "--record", str(path)) as proc, Client(proc.port, "recorded") as c:
         c.take_lease()
+        token = c.lease_token
         assert c.jog("position", (0.0, 0.0, 0.001)).accepted
         assert not c.jog("position", (0.5, 0.0, 0.0)).accepted
         c.wait_sim_time(1.0)
         c.release_lease()
         c.wait_sim_time(0.2)
+    # The lease token was in the take reply only: never in a recorded state or event.
+    assert token and len(token) >= 22 and token not in path.read_text()
     items = read_recording(path)
     states = [proto.decode_state(bytes(i.msg)) for i in items if i.key == proto.KEY_STATE]
     events = [proto.decode_event(bytes(i.msg)) for i in items if i.key == proto.KEY_EVENTS]
