@@ -156,6 +156,8 @@ class Bus:
         """How many camera frames arrived since start."""
         self.coverage: proto.CoverageReport | None = None
         """The latest coverage report (None before the first)."""
+        self.preview: proto.GatePreview | None = None
+        """The latest gate preview (``magcap/gate/preview``), None before the first."""
 
     # ---------------------------------------------------------------------------------------
     # Life cycle
@@ -170,6 +172,7 @@ class Bus:
             session.declare_subscriber(proto.KEY_EVENTS, self._on_event_sample),
             session.declare_subscriber(proto.KEY_CAMERA, self._on_camera_sample),
             session.declare_subscriber(proto.KEY_COVERAGE, self._on_coverage_sample),
+            session.declare_subscriber(proto.KEY_GATE_PREVIEW, self._on_preview_sample),
             live.declare_subscriber(proto.KEY_ALIVE_SIM, self._on_sim_token, history=True),
             live.declare_subscriber(
                 proto.KEY_ALIVE_STARTING, self._on_starting_token, history=True
@@ -289,6 +292,12 @@ class Bus:
             self.coverage = proto.decode_coverage(sample.payload)
         except proto.ProtocolError as exc:
             self._bad_sample("coverage", exc)
+
+    def _on_preview_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            self.preview = proto.decode_preview(sample.payload)
+        except proto.ProtocolError as exc:
+            self._bad_sample("preview", exc)
 
     def _bad_sample(self, kind: str, exc: proto.ProtocolError) -> None:
         self.bad_samples += 1

@@ -20,11 +20,12 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from bench import anatomy, camera, control, physics, server, ui
+from bench import anatomy, camera, control, gate, physics, server, ui
 
 GROUPS: dict[str, ModuleType] = {
     "physics": physics,
     "control": control,
+    "gate": gate,
     "anatomy": anatomy,
     "server": server,
     "ui": ui,

@@ -4,7 +4,8 @@ Starts its own backend subprocess (real time, a free loopback port) and reports 
 jog round trips (the holder's small position jogs, 25 per second, each through the gate, and
 the same refused before the gate), the state rate as new content at a subscriber
 (:func:`server.protocol.is_new_content`) over 5 s, and the same while another process floods
-bad commands (``flood_hz`` of them per second, sent without waiting for replies).
+bad commands (``flood_hz`` of them per second, sent without waiting for replies), and the gate
+previews on ``magcap/gate/preview`` (their rate over the state window, their compute time).
 
 ``python -m bench.server --flood PORT SECONDS RATE_HZ`` is the flooding process.
 """
@@ -83,6 +84,8 @@ KEYS = {
     "state_hz": "state samples of new content per second at a subscriber, speed 1 [Hz]",
     "state_hz_under_flood": "the same while another process floods bad commands [Hz]",
     "flood_hz": "bad commands per second the flooding process sent",
+    "gate_preview_hz": "gate previews per second at a subscriber (magcap/gate/preview) [Hz]",
+    "gate_preview_backend_ms_p50": "a preview's compute time in the backend (median) [ms]",
 }
 
 
@@ -117,7 +120,7 @@ def run() -> dict[str, object]:
 
     failed = False
     try:
-        token = session.liveliness().declare_token(proto.alive_client_key(CLIENT))
+        alive = session.liveliness().declare_token(proto.alive_client_key(CLIENT))
         subscriber = session.declare_subscriber(proto.KEY_STATE, on_state)
         deadline = time.monotonic() + 90.0
         while counter[0] == 0:
@@ -128,11 +131,27 @@ def run() -> dict[str, object]:
         _, reply = _round_trip_ms(session, proto.cmd_key("lease"), take)
         if not reply.accepted:
             raise RuntimeError(f"could not take the lease: {reply.reason}")
+        token = reply.token
+        previews: list[float] = []
+
+        def on_preview(sample: zenoh.Sample) -> None:
+            previews.append(proto.decode_preview(sample.payload).compute_ms)
+
+        preview_sub = session.declare_subscriber(proto.KEY_GATE_PREVIEW, on_preview)
         time.sleep(3.0)  # the capsule lifts off the floor and settles
-        phase("jogs", lambda: _jog_round_trips(session))
+        phase("jogs", lambda: _jog_round_trips(session, token))
+        previews.clear()
+        t_preview0 = time.monotonic()
         phase("state", lambda: {"state_hz": _state_hz(counter, STATE_WINDOW_S)})
+        phase(
+            "preview",
+            lambda: {
+                "gate_preview_hz": len(previews) / (time.monotonic() - t_preview0),
+                "gate_preview_backend_ms_p50": statistics.median(previews),
+            },
+        )
         phase("flood", lambda: _under_flood(port, counter))
-        del token, subscriber
+        del alive, subscriber, preview_sub
     except Exception as exc:  # noqa: BLE001 - the start failed: every key stays null
         errors.append(f"start: {type(exc).__name__}: {exc}")
         failed = True
@@ -148,15 +167,15 @@ def run() -> dict[str, object]:
     return out
 
 
-def _jog_round_trips(session: zenoh.Session) -> dict[str, float]:
+def _jog_round_trips(session: zenoh.Session, token: str) -> dict[str, float]:
     acks, refused = [], []
     for i in range(JOGS):
-        body = {"client": CLIENT, "seq": i, "kind": "position", "frame": "world",
+        body = {"client": CLIENT, "seq": i, "token": token, "kind": "position", "frame": "world",
                 "delta": [0.0, 0.0, 0.0005 if i % 2 else -0.0005]}  # fmt: skip
         ms, reply = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(body).encode())
         if reply.accepted:
             acks.append(ms)
-        other = dict(body, client="not-the-holder")
+        other = dict(body, client="not-the-holder", token=None)
         ms, _ = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(other).encode())
         refused.append(ms)
         time.sleep(1.0 / JOG_HZ)

@@ -98,7 +98,9 @@ class TankWorkspace:
         return WorkspaceViolation(kind, p, clearance, self.margin_m, None, reason)
 
     def check_magnet(self, p_m: np.ndarray) -> WorkspaceViolation | None:
-        p = np.asarray(p_m, dtype=float)
+        """The magnet centre ``p_m`` [m], (3,), or the lowest of (k, 3) centres on a way."""
+        pts = np.atleast_2d(np.asarray(p_m, dtype=float))
+        p = pts[int(np.argmin(pts[:, 2]))]
         height = float(p[2] - self.hi[2])
         if height >= self.clearance_m:
             return None
@@ -138,6 +140,10 @@ class StomachWorkspace:
         self.surface = envelope.mesh()
         self.required_target_m = float(capsule_radius_m + margin_m)
         self.required_magnet_m = float(magnet_radius_m + clearance_m)
+        # The envelope lies in its bounding box: a magnet that far from the box is that far
+        # from the skin at least, and the exact point-surface query (ms) is skipped for it.
+        self._box_lo = envelope.centre_m - envelope.semi_axes_m
+        self._box_hi = envelope.centre_m + envelope.semi_axes_m
 
     def nearest_landmark(self, p_m: np.ndarray) -> tuple[Landmark, float]:
         """The landmark of the wall point nearest ``p_m`` and the exact signed distance [m] to
@@ -171,8 +177,16 @@ class StomachWorkspace:
         return WorkspaceViolation(kind, p, -d, self.required_target_m, landmark, reason)
 
     def check_magnet(self, p_m: np.ndarray) -> WorkspaceViolation | None:
-        p = np.asarray(p_m, dtype=float)
-        d = float(self.envelope.signed_distance_m(p, self.surface)[0])
+        """The magnet centre ``p_m`` [m], (3,), or the one of (k, 3) centres on a way nearest
+        the skin (one batched distance query)."""
+        pts = np.atleast_2d(np.asarray(p_m, dtype=float))
+        gap = np.maximum(np.maximum(self._box_lo - pts, pts - self._box_hi), 0.0)
+        pts = pts[np.einsum("ij,ij->i", gap, gap) < self.required_magnet_m**2]
+        if len(pts) == 0:
+            return None
+        ds = self.envelope.signed_distance_m(pts, self.surface)
+        worst = int(np.argmin(ds))
+        p, d = pts[worst], float(ds[worst])
         if d >= self.required_magnet_m:
             return None
         landmark, to_wall = self.nearest_landmark(p)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sim.anatomy import Landmark, default_stomach
-from sim.gate import GateCode, GateLimits, gate_target
+from sim.gate import GateCode, GateLimits, default_predictor, judge_hold
 from sim.scene import Scene, scene_setup
 from sim.simulation import Simulation, SimulationConfig
 from sim.workspace import StomachWorkspace, ViolationKind
@@ -114,7 +114,7 @@ def test_the_gate_refuses_a_magnet_pose_inside_the_body(arm, params, stomach) ->
     ws = StomachWorkspace(stomach.stomach, stomach.workspace.grid, env, 0.0055, 0.003, 0.0224, 0.02)
     limits = GateLimits(workspace=ws)
     sim = Simulation(params, SimulationConfig(scene=Scene.STOMACH), arm)
-    d = gate_target(arm, params, limits, sim.servo.q_rad, sim.setup.home_m, sim.setup.home_m, DOWN)
+    d = judge_hold(default_predictor(arm, params), limits, sim.servo.q_rad, sim.setup.home_m, DOWN)
     assert not d.accepted and d.code is GateCode.TOO_CLOSE
     assert "inside the body" in d.reason and d.w_predicted is not None
 
@@ -125,13 +125,13 @@ def test_a_preset_that_leaves_the_stomach_is_found_and_one_that_fits_is_not(arm,
 
     sim = Simulation(params, SimulationConfig(scene=Scene.STOMACH), arm)
     raster = make_maneuver(ManeuverName.RASTER, arm, params)
-    v = sim.maneuver_violation(raster)
-    assert v is not None and v.landmark is not None
+    v = sim.check_preset(raster)
+    assert not v.accepted and v.code is GateCode.OUT_OF_TANK and "wall of the" in v.reason
     heading = make_maneuver(ManeuverName.HEADING, arm, params)
-    assert sim.maneuver_violation(heading) is None
+    assert sim.check_preset(heading).accepted
     # In the tank, the raster fits.
     tank = Simulation(params, SimulationConfig(scene=Scene.TANK), arm)
-    assert tank.maneuver_violation(raster) is None
+    assert tank.check_preset(raster).accepted
 
 
 def test_the_scene_is_fixed_for_a_simulation(arm, params) -> None:

@@ -160,6 +160,14 @@ class StateProbe:
         self._lock = threading.Lock()
         self._history: list[proto.State] = []
         self._sub = self.session.declare_subscriber(proto.KEY_STATE, self._on_state)
+        self.token: str | None = None
+        """The lease token of :meth:`take_lease` (None before)."""
+
+    def take_lease(self, client_id: str) -> proto.Reply:
+        """Take the lease as ``client_id``; its token is kept in :attr:`token`."""
+        reply = self.command(proto.LeaseCommand(client=client_id, action="take"))
+        self.token = reply.token
+        return reply
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         state = proto.decode_state(sample.payload)

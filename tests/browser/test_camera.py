@@ -71,7 +71,11 @@ def settled(stack: Stack) -> bool:
 def target(stack: Stack, position: np.ndarray, heading: np.ndarray) -> None:
     seq = time.monotonic_ns() // 1000
     cmd = proto.TargetCommand(
-        client=PROBE, seq=seq, position=proto.vec3(position), heading=proto.vec3(heading)
+        client=PROBE,
+        seq=seq,
+        token=stack.probe.token,
+        position=proto.vec3(position),
+        heading=proto.vec3(heading),
     )
     reply = stack.probe.command(cmd)
     assert reply.accepted, reply.reason
@@ -91,7 +95,7 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
         30.0,
     )
     assert labels == ["cardia", "fundus", "body", "angulus", "antrum", "pylorus"]
-    assert stack.probe.command(proto.LeaseCommand(client=PROBE, action="take")).accepted
+    assert stack.probe.take_lease(PROBE).accepted
     hover = stack.probe.wait_state(lambda s: s.tracking_error_m < 0.003, "hover", 60.0)
     home = np.asarray(hover.target_position)
 

@@ -58,7 +58,7 @@ def test_a_target_beyond_the_wall_is_refused_naming_the_landmark(op: Client) -> 
 def test_a_preset_that_does_not_fit_is_refused_and_one_that_fits_runs(op: Client) -> None:
     raster = op.cmd("preset", action="start", name="raster")
     assert not raster.accepted and raster.code == C.OUT_OF_TANK
-    assert "does not fit in the stomach" in raster.reason and "wall of the" in raster.reason
+    assert "of the preset" in raster.reason and "wall of the" in raster.reason
     assert op.latest().preset is None
     assert op.cmd("preset", action="start", name="heading").accepted
     op.wait_state(lambda s: s.preset == "heading" and s.preset_progress > 0.05)

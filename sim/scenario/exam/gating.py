@@ -1,5 +1,6 @@
 """The planner's use of the gate: every pose and every sample of every segment is judged by
-:func:`sim.gate.gate_target` (the gate the operator's commands go through), with a stricter w.
+:func:`sim.gate.judge_hold` (the gate the operator's commands go through: the same prediction,
+the controller's own step, compiled), with a stricter w.
 
 :class:`PoseGate` asks the gate about one (position, heading) from a start configuration (the
 configuration predicted for the previous pose or sample, so that the predictions follow the
@@ -26,8 +27,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.arm.model import ArmMagnet
+from sim.controller.capsule_controller import CapsuleController, ControllerConfig
 from sim.errors import OutOfRangeError
-from sim.gate import GateCode, GateLimits, gate_target
+from sim.gate import GateCode, GateDecision, GateLimits, Predictor, judge_hold
 from sim.magnetics.dipole import aligned_heading
 from sim.params import Params
 
@@ -65,36 +67,6 @@ class PoseVerdict:
     magnet_m: np.ndarray | None
 
 
-class QuickMagnetCheck:
-    """A scene's workspace (:mod:`sim.workspace`) with an exact shortcut for the magnet.
-
-    A magnet whose distance to the body envelope's bounding box is at least the clearance it
-    needs is outside the envelope by at least as much (the box contains the envelope), so the
-    exact point–surface query is skipped; every other magnet position, and every target, is
-    judged by the workspace itself. Decisions are the workspace's
-    (``tests/scenario/exam/test_gating.py``); the planner asks hundreds of them.
-    """
-
-    def __init__(self, workspace) -> None:
-        self.workspace = workspace
-        env = getattr(workspace, "envelope", None)
-        self._box = None if env is None else (env.centre_m - env.semi_axes_m,
-                                              env.centre_m + env.semi_axes_m)  # fmt: skip
-        self._required = getattr(workspace, "required_magnet_m", None)
-
-    def check_target(self, p_m: np.ndarray):
-        return self.workspace.check_target(p_m)
-
-    def check_magnet(self, p_m: np.ndarray):
-        if self._box is not None and self._required is not None:
-            p = np.asarray(p_m, dtype=float)
-            lo, hi = self._box
-            gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
-            if math.sqrt(float(gap @ gap)) >= self._required:
-                return None
-        return self.workspace.check_magnet(p_m)
-
-
 class PoseGate:
     """Judges capsule poses with the gate (module docstring).
 
@@ -124,22 +96,26 @@ class PoseGate:
         self.weights = weights
         self.magnet_clear = magnet_clear
         # The gate's "raises w" exception does not apply to a plan: judge at the plan's w.
-        workspace = limits.workspace and QuickMagnetCheck(limits.workspace)
-        self._limits = replace(limits, w_threshold=self.w_plan, workspace=workspace)
+        self._limits = replace(limits, w_threshold=self.w_plan)
+        config = ControllerConfig() if weights is None else ControllerConfig(weights=tuple(weights))
+        from sim.gate_kernel import CompiledPredictor  # compiled once per process (numba)
+
+        self.predictor = Predictor(
+            CapsuleController(arm, params, config), CompiledPredictor(arm, params)
+        )
         self.calls = 0
 
-    @property
-    def operator_limits(self) -> GateLimits:
-        """The operator's gate (its threshold, no margin), with the quick magnet check."""
-        return replace(self._limits, w_threshold=self.limits.w_threshold)
+    def judge(
+        self, q_start_rad: np.ndarray, position_m: np.ndarray, heading: np.ndarray
+    ) -> GateDecision:
+        """The operator's gate (its threshold, no margin) on holding this pose from
+        ``q_start_rad``: what the backend answers to the same reference."""
+        return judge_hold(self.predictor, self.limits, q_start_rad, position_m, heading)
 
     def check(self, q_start_rad: np.ndarray, position_m: np.ndarray, heading: np.ndarray):
         """The verdict on holding the capsule at ``position_m`` with ``heading``."""
         self.calls += 1
-        d = gate_target(
-            self.arm, self.params, self._limits, q_start_rad, position_m, position_m, heading,
-            weights=self.weights,
-        )  # fmt: skip
+        d = judge_hold(self.predictor, self._limits, q_start_rad, position_m, heading)
         if d.q_predicted_rad is None:
             return PoseVerdict(False, d.code.value, d.reason, None, d.w_predicted, None, None)
         q = d.q_predicted_rad

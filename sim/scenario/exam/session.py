@@ -225,15 +225,11 @@ class ExamSession:
         first (inf if none), judged as the backend judges a preset's reference: by
         continuation from ``q_rad`` (the arm's configuration), with the operator's gate
         limits (the planner plans with a margin above them)."""
-        from sim.gate import gate_target
-
         gate = self.planner.gate
-        limits = gate.operator_limits
         q, refused, first = np.asarray(q_rad, dtype=float).copy(), 0, math.inf
         for t in tour.sample_times(step_s):
             ref = tour.reference(float(t))
-            d = gate_target(gate.arm, gate.params, limits, q, ref.position_m, ref.position_m,
-                            ref.heading, weights=gate.weights)  # fmt: skip
+            d = gate.judge(q, ref.position_m, ref.heading)
             if not d.accepted:
                 refused += 1
                 first = min(first, float(t))

@@ -1,38 +1,38 @@
-"""The planner's gate: the gate's verdicts with a margin, and an exact shortcut for the magnet."""
+"""The planner's gate: the gate's verdicts with a margin; the workspace's exact magnet shortcut."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from sim.gate import GateCode, GateLimits, gate_target
-from sim.scenario.exam.gating import MARGIN, PoseGate, QuickMagnetCheck
+from sim.gate import GateCode, GateLimits, default_predictor, judge_hold
+from sim.scenario.exam.gating import MARGIN, PoseGate
 from sim.scene import Scene, scene_setup
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def test_quick_magnet_check_decides_as_the_stomach_workspace(params) -> None:
+def test_the_magnet_check_with_its_box_shortcut_decides_as_the_exact_distance(params) -> None:
+    """The shortcut (far from the envelope's bounding box: far from the skin) changes no
+    verdict: each of 150 magnets around the stomach is judged as the exact distance says."""
     ws = scene_setup(Scene.STOMACH, params).workspace
-    quick = QuickMagnetCheck(ws)
     rng = np.random.default_rng(5)
     home = np.asarray(params.scene.tank_center_m)
     # magnets around the stomach: far above, at the skin, inside the body
     pts = home + rng.uniform([-0.25, -0.3, -0.05], [0.25, 0.3, 0.35], (150, 3))
-    outcomes = set()
-    for p in pts:
-        a, b = ws.check_magnet(p), quick.check_magnet(p)
-        assert (a is None) == (b is None)
-        outcomes.add(a is None)
-    assert outcomes == {True, False}
-    t = home + [0.0, 0.0, 0.01]
-    assert (ws.check_target(t) is None) == (quick.check_target(t) is None)
+    exact = ws.envelope.signed_distance_m(pts, ws.surface) >= ws.required_magnet_m
+    verdicts = np.array([ws.check_magnet(p) is None for p in pts])
+    assert exact.any() and not exact.all()
+    np.testing.assert_array_equal(verdicts, exact)
+    # A way is judged at its worst point.
+    assert (ws.check_magnet(pts) is None) == bool(exact.all())
 
 
 def test_pose_gate_keeps_a_margin_above_the_threshold(arm, params, q_hover) -> None:
     centre = np.asarray(params.scene.tank_center_m)
-    w_hover = gate_target(arm, params, GateLimits(), q_hover, centre, centre, DOWN).w_predicted
+    predictor = default_predictor(arm, params)
+    w_hover = judge_hold(predictor, GateLimits(), q_hover, centre, DOWN).w_predicted
     limits = GateLimits(w_threshold=0.8 * w_hover)
-    assert gate_target(arm, params, limits, q_hover, centre, centre, DOWN).accepted
+    assert judge_hold(predictor, limits, q_hover, centre, DOWN).accepted
     strict = PoseGate(arm, params, limits, w_margin=0.5).check(q_hover, centre, DOWN)
     # judged at the plan's w: by the gate itself, or by the margin where the gate's "raises w"
     # exception would have let it through

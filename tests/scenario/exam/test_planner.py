@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.gate import GateLimits, gate_target
+from sim.gate import GateLimits, default_predictor, judge_hold
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -30,10 +30,11 @@ def test_the_whole_tour_passes_the_gate_every_fifth_of_a_second(arm, params, pla
     limits = GateLimits()
     tour = plan.tour
     q = q_hover
+    predictor = default_predictor(arm, params)
     worst = math.inf
     for t in np.arange(0.0, tour.duration_s, 0.2):
         ref = tour.reference(float(t))
-        d = gate_target(arm, params, limits, q, ref.position_m, ref.position_m, ref.heading)
+        d = judge_hold(predictor, limits, q, ref.position_m, ref.heading)
         assert d.accepted, (t, d.reason)
         q = d.q_predicted_rad
         worst = min(worst, d.w_predicted)
