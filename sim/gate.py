@@ -151,6 +151,7 @@ class PathPrediction:
     Attributes:
         q_path_rad: (n + 1, 6) joint angles, the start first [rad].
         p_path_m: (n + 1, 3) the capsule position assumed at each of them [m].
+        magnet_path_m: (n + 1, 3) the magnet's centre at each of them [m].
         q_rad: The predicted holding configuration (the last of ``q_path_rad``) [rad].
         converged: Force balance was reached (heading may be given up near a singularity).
         w: w at ``q_rad`` (holding the target).
@@ -165,6 +166,7 @@ class PathPrediction:
 
     q_path_rad: np.ndarray
     p_path_m: np.ndarray
+    magnet_path_m: np.ndarray
     q_rad: np.ndarray
     converged: bool
     w: float
@@ -262,7 +264,7 @@ def predict_path(
     reach = capsule_speed_m_s * cfg.period_s
     # The travel at the capsule's pace, then up to max_ticks to settle.
     max_ticks = max_ticks + math.ceil(math.sqrt(float((target - p) @ (target - p))) / reach)
-    qs, ps = [q.copy()], [p.copy()]
+    qs, ps, ms = [q.copy()], [p.copy()], []
     w_min = math.inf
     p_min = z_min = math.inf
     w_start = math.nan
@@ -287,6 +289,7 @@ def predict_path(
         p_norm = math.sqrt(float(jac.p_m @ jac.p_m))
         p_min = min(p_min, p_norm)
         z_min = min(z_min, float(jac.pose.position_m[2]))
+        ms.append(jac.pose.position_m.copy())
         dq_max = float(np.abs(step.dq_rad).max())
         at_target = gap_norm == 0.0
         settled = settled + 1 if at_target and f_err < tol_f and dq_max < SETTLED_STEP_RAD else 0
@@ -295,6 +298,7 @@ def predict_path(
             return PathPrediction(
                 q_path_rad=np.array(qs),
                 p_path_m=np.array(ps),
+                magnet_path_m=np.array(ms),
                 q_rad=q.copy(),
                 converged=f_err < 10 * tol_f,
                 w=w,
@@ -385,13 +389,16 @@ MAGNET_WAY_SAMPLES = 12
 """Magnet centres of a predicted way checked against the workspace (the end included)."""
 
 
-def magnet_way_m(arm: ArmMagnet, pred: PathPrediction) -> np.ndarray:
-    """(k, 3) magnet centres [m] along ``pred``'s way, evenly sampled, its end included: what
-    the workspace's magnet check judges (the body envelope's exact distance costs a few ms,
-    so the way is sampled rather than checked at each of its ticks)."""
-    n = pred.ticks
-    ticks = np.unique(np.linspace(0, n, min(n + 1, MAGNET_WAY_SAMPLES)).round().astype(int))
-    return np.array([arm.magnet_pose(pred.q_path_rad[k]).position_m for k in ticks])
+def magnet_way_m(pred: PathPrediction) -> np.ndarray:
+    """(k, 3) magnet centres [m] along ``pred``'s way, evenly sampled, its end and its lowest
+    point included: what the workspace's magnet check judges (the body envelope's exact
+    distance costs about a millisecond per query, so the way is sampled rather than checked at
+    each of its ticks)."""
+    path = pred.magnet_path_m
+    n = len(path) - 1
+    ticks = np.linspace(0, n, min(n + 1, MAGNET_WAY_SAMPLES)).round().astype(int)
+    ticks = np.unique(np.append(ticks, int(np.argmin(path[:, 2]))))
+    return path[ticks]
 
 
 class Predictor:
@@ -523,7 +530,7 @@ def judge_target(
             w_hold,
             pred,
         )
-    if (inside := space.check_magnet(magnet_way_m(ctl.arm, pred))) is not None:
+    if (inside := space.check_magnet(magnet_way_m(pred))) is not None:
         return _refuse(GateCode.TOO_CLOSE, inside.reason, w_now, w_hold, pred)
     w_gate = min(pred.w, pred.w_min_along)
     raising = may_raise and raises_w(pred, w_hold)

@@ -386,7 +386,8 @@ def predict_kernel(
     """The loop of :func:`sim.gate.predict_path`.
 
     ``gains``: (kp, max_error, max_force, max_force_change, max_heading_step, r_step,
-    damping, reach, unweighted). Returns (q_path, p_path, n, scalars) with scalars
+    damping, reach, unweighted). Returns (q_path, p_path, m_path, n, scalars): the magnet
+centre at each configuration of the way in ``m_path``, and scalars
     (f_err, h_err, w_end, w_min, w_start, p_norm, p_min, z_min).
     """
     kp, max_error, max_force, max_df, max_dh, r_step, damping, reach, unweighted = gains
@@ -395,6 +396,7 @@ def predict_kernel(
     total = max_ticks + int(math.ceil(_norm3(gap0) / reach))
     q_path = np.empty((total + 1, N_JOINTS))
     p_path = np.empty((total + 1, 3))
+    m_path = np.empty((total + 1, 3))
     q = q0.copy()
     p = p0.copy()
     q_path[0] = q
@@ -407,6 +409,7 @@ def predict_kernel(
     signs = np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
     for tick in range(total + 1):
         p_a, R_a, jr = arm_pose_jacobian(rot, trans, axes, frame, q)
+        m_path[tick] = p_a
         m = R_a[:, 2].copy()
         j_a = jr.copy()
         for i in range(N_JOINTS):  # the dipole rows: ω × m̂
@@ -494,12 +497,12 @@ def predict_kernel(
             cos = h_hat[0] * heading[0] + h_hat[1] * heading[1] + h_hat[2] * heading[2]
             h_err = math.acos(min(1.0, max(-1.0, cos)))
             scalars = np.array([f_err, h_err, w, w_min, w_start, p_norm, p_min, z_min])
-            return q_path, p_path, tick, scalars
+            return q_path, p_path, m_path, tick, scalars
         q = q + dq
         p = target.copy() if gap_norm <= reach else p + gap * (reach / gap_norm)
         q_path[tick + 1] = q
         p_path[tick + 1] = p
-    return q_path, p_path, total, np.full(8, math.nan)  # not reached
+    return q_path, p_path, m_path, total, np.full(8, math.nan)  # not reached
 
 
 class CompiledPredictor:
@@ -539,7 +542,7 @@ class CompiledPredictor:
             ]
         )
         rot, trans, axes, frame = self.geometry
-        q_path, p_path, n, sc = predict_kernel(
+        q_path, p_path, m_path, n, sc = predict_kernel(
             rot, trans, axes, frame, self.gamma_n_m4, self.weight_n,
             np.array(q_rad, dtype=np.float64), np.array(capsule_m, dtype=np.float64),
             np.array(target_m, dtype=np.float64), np.array(heading, dtype=np.float64),
@@ -549,6 +552,7 @@ class CompiledPredictor:
         return PathPrediction(
             q_path_rad=q_path[: n + 1],
             p_path_m=p_path[: n + 1],
+            magnet_path_m=m_path[: n + 1],
             q_rad=q_path[n].copy(),
             converged=f_err < 10 * FORCE_TOLERANCE * self.weight_n,
             w=w,

@@ -96,6 +96,8 @@ def test_the_compiled_way_is_the_python_way(arm, params, compiled) -> None:
         assert nb.ticks == py.ticks, settings
         np.testing.assert_allclose(nb.q_path_rad, py.q_path_rad, atol=1e-9)
         np.testing.assert_allclose(nb.p_path_m, py.p_path_m, atol=1e-12)
+        np.testing.assert_allclose(nb.magnet_path_m, py.magnet_path_m, atol=1e-9)
+        assert nb.magnet_path_m.shape == nb.p_path_m.shape
         for name in ("w", "w_min_along", "w_start", "p_norm_min_m", "magnet_z_min_m"):
             assert getattr(nb, name) == pytest.approx(getattr(py, name), rel=1e-9), name
         assert nb.converged == py.converged
