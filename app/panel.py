@@ -161,6 +161,38 @@ def _badge(text: str, color: str) -> str:
     )
 
 
+def preset_status_html(s: proto.State) -> str:
+    """The preset line: name, state and progress; for the auto-exam its phase, coverage,
+    checklist count, plans and why it paused; why a preset paused by itself (the gate)."""
+    exam = s.exam
+    if exam is not None:
+        done = sum(exam.landmarks_complete.values())
+        why = f" ({html.escape(exam.paused_why)})" if exam.paused_why else ""
+        line = (
+            f'<span id="magcap-exam-status" data-phase="{exam.phase.value}" '
+            f'data-progress="{exam.progress:.4f}">exam <b>{exam.phase.value}</b>{why} · '
+            f"coverage {100.0 * exam.total:.1f}% · landmarks {done}/{len(exam.landmarks_complete)}"
+            f" · plan {exam.plans} · gate refusals {exam.gate_refusals} · "
+            f'<span id="magcap-preset-progress">{100.0 * exam.progress:.0f}%</span></span>'
+        )
+    else:
+        name = html.escape(s.preset or "none")
+        line = (
+            f"preset <b>{name}</b>: {s.preset_state.value} · "
+            f'<span id="magcap-preset-progress">{100.0 * s.preset_progress:.0f}%</span>'
+        )
+    if s.preset_reason:
+        line += f'<br><span id="magcap-preset-reason">{html.escape(s.preset_reason)}</span>'
+    return f'<div style="padding:2px 12px">{line}</div>'
+
+
+def preset_paused(s: proto.State) -> bool:
+    """Whether the pause button should resume: the preset, or the auto-exam, is paused."""
+    if s.exam is not None and s.exam.phase is proto.ExamPhase.PAUSED:
+        return True
+    return s.preset_state is proto.PresetState.PAUSED
+
+
 class Panel:
     """The GUI of one tab (see the module docstring).
 
@@ -446,14 +478,10 @@ class Panel:
                 e, lambda tab: self.actions.preset(tab, proto.PresetAction.STOP, None)
             )
         )
-        self._preset_state = proto.PresetState.IDLE
+        self._preset_paused = False
 
     def _pause_or_resume(self, tab_id: str) -> None:
-        action = (
-            proto.PresetAction.RESUME
-            if self._preset_state is proto.PresetState.PAUSED
-            else proto.PresetAction.PAUSE
-        )
+        action = proto.PresetAction.RESUME if self._preset_paused else proto.PresetAction.PAUSE
         self.actions.preset(tab_id, action, None)
 
     def _build_readouts(self, gui: viser.GuiApi) -> None:
@@ -702,17 +730,14 @@ class Panel:
             self.threshold.value = round(float(s.w_threshold), 6)
 
     def _update_preset(self, s: proto.State) -> None:
-        self._preset_state = s.preset_state
-        self.preset_progress.value = float(np.clip(100.0 * s.preset_progress, 0.0, 100.0))
+        self._preset_paused = preset_paused(s)
+        progress = s.preset_progress if s.exam is None else s.exam.progress
+        self.preset_progress.value = float(np.clip(100.0 * progress, 0.0, 100.0))
         self.preset_progress.animated = s.preset_state is proto.PresetState.RUNNING
-        self.preset_pause.label = (
-            "Resume preset" if s.preset_state is proto.PresetState.PAUSED else "Pause preset"
-        )
-        name = html.escape(s.preset or "none")
-        self.preset_html.content = (
-            f'<div style="padding:2px 12px">preset <b>{name}</b>: {s.preset_state.value} · '
-            f'<span id="magcap-preset-progress">{100.0 * s.preset_progress:.0f}%</span></div>'
-        )
+        self.preset_pause.label = "Resume preset" if self._preset_paused else "Pause preset"
+        content = preset_status_html(s)
+        if self.preset_html.content != content:
+            self.preset_html.content = content
 
     def _update_readouts(self, s: proto.State) -> None:
         el, az = heading_angles_deg(s.capsule_heading)

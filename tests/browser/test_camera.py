@@ -124,3 +124,39 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
     assert all(after[k] >= before[k] for k in before)  # coverage only accumulates
     timer = page.locator("#magcap-exam-timer").text_content() or ""
     assert timer.startswith("exam ")
+
+
+def test_the_console_runs_the_auto_exam_and_shows_its_progress(
+    camera_page: Any, camera_stack: Stack
+) -> None:
+    """Started from the Presets tab like the paper's maneuvers: the exam's phase, coverage and
+    progress show in the panel and advance; the pause button pauses it and then resumes it."""
+    page, probe = camera_page, camera_stack.probe
+    if probe.token is not None:  # the camera test above held the lease from its probe
+        probe.command(proto.LeaseCommand(client=PROBE, action="release", token=probe.token))
+    h.take_control(page, probe)
+    h.open_tab(page, "Presets")
+    h.choose(page, "Maneuver", "auto-exam")
+    h.button(page, "Start preset").click()
+
+    def shown() -> dict[str, Any] | None:
+        return page.evaluate(
+            "() => { const e = document.getElementById('magcap-exam-status');"
+            " return e && {phase: e.dataset.phase, progress: Number(e.dataset.progress),"
+            " text: e.textContent} }"
+        )
+
+    first = h.wait_for(
+        lambda: (x := shown()) and x["phase"] == "touring" and x, "the exam touring", 120.0
+    )
+    assert "coverage" in first["text"] and "landmarks" in first["text"]
+    h.wait_for(
+        lambda: (x := shown()) and x["progress"] > first["progress"] + 0.02,
+        "the exam's progress to advance",
+        60.0,
+    )
+    h.button(page, "Pause preset").click()
+    h.wait_for(lambda: (x := shown()) and x["phase"] == "paused", "the exam paused", 20.0)
+    assert probe.state.exam is not None and probe.state.exam.phase is proto.ExamPhase.PAUSED
+    h.button(page, "Resume preset").click()
+    h.wait_for(lambda: (x := shown()) and x["phase"] != "paused", "the exam resumed", 20.0)
