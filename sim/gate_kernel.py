@@ -385,10 +385,10 @@ def predict_kernel(
 ):  # fmt: skip
     """The loop of :func:`sim.gate.predict_path`.
 
-    ``gains``: (kp, max_error, max_force, max_force_change, max_heading_step, r_step,
-    damping, reach, unweighted). Returns (q_path, p_path, m_path, n, scalars): the magnet
-centre at each configuration of the way in ``m_path``, and scalars
-    (f_err, h_err, w_end, w_min, w_start, p_norm, p_min, z_min).
+        ``gains``: (kp, max_error, max_force, max_force_change, max_heading_step, r_step,
+        damping, reach, unweighted). Returns (q_path, p_path, m_path, n, scalars): the magnet
+    centre at each configuration of the way in ``m_path``, and scalars
+        (f_err, h_err, w_end, w_min, w_start, p_norm, p_min, z_min).
     """
     kp, max_error, max_force, max_df, max_dh, r_step, damping, reach, unweighted = gains
     tol_f = FORCE_TOLERANCE * weight_n

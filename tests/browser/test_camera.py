@@ -18,7 +18,7 @@ from sim.camera import decode_jpeg
 from tests.browser import harness as h
 from tests.browser.conftest import Stack, start_stack, stop_stack
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = pytest.mark.timeout(420)
 PROBE = "camera-probe"
 
 
@@ -137,7 +137,17 @@ def test_the_console_runs_the_auto_exam_and_shows_its_progress(
     h.take_control(page, probe)
     h.open_tab(page, "Presets")
     h.choose(page, "Maneuver", "auto-exam")
-    h.button(page, "Start preset").click()
+
+    def started() -> bool:
+        # Refused ("still being built") until the planner, built at start-up, is ready.
+        h.button(page, "Start preset").click()
+        try:
+            probe.wait_state(lambda s: s.exam is not None, "the exam", 5.0)
+        except AssertionError:
+            return False
+        return True
+
+    h.wait_for(started, "the exam to start (its planner is built at start-up)", 240.0)
 
     def shown() -> dict[str, Any] | None:
         return page.evaluate(
@@ -147,7 +157,7 @@ def test_the_console_runs_the_auto_exam_and_shows_its_progress(
         )
 
     first = h.wait_for(
-        lambda: (x := shown()) and x["phase"] == "touring" and x, "the exam touring", 120.0
+        lambda: (x := shown()) and x["phase"] == "touring" and x, "the exam touring", 60.0
     )
     assert "coverage" in first["text"] and "landmarks" in first["text"]
     h.wait_for(

@@ -37,12 +37,19 @@ def assert_limits_kept(states: list[proto.State]) -> None:
     lo, hi = np.asarray(params.scene.tank_min_m), np.asarray(params.scene.tank_max_m)
     min_distance = GateLimits().min_magnet_distance_m
     assert len(states) > 100
+    # The distance is the gate's limit on commanded motion. An e-stop freezes the arm, and the
+    # capsule, whose levitation is unstable without control, may drift toward the magnet; the
+    # check resumes once the e-stop has cleared and the capsule is back beyond the distance.
+    recovering = False
     for s in states:
         q = np.asarray(s.q)
         assert np.all(q >= arm.q_lower_rad) and np.all(q <= arm.q_upper_rad), s.q
         p = np.asarray(s.capsule_position)
         assert np.all(p >= lo - 1e-3) and np.all(p <= hi + 1e-3), p
-        assert np.linalg.norm(np.asarray(s.magnet_position) - p) >= min_distance
+        distance = np.linalg.norm(np.asarray(s.magnet_position) - p)
+        recovering = s.estop or (recovering and distance < min_distance)
+        if not recovering:
+            assert distance >= min_distance, s
     ticks = {s.t: np.asarray(s.q) for s in states}  # republished samples share their q
     times = sorted(ticks)
     for a, b in zip(times, times[1:], strict=False):
@@ -199,8 +206,9 @@ def test_estop_freezes_the_arm_until_reset(op: Client) -> None:
     other = op.ask("reset", {"client": "bystander", "seq": 78})
     assert not other.accepted and other.code == C.NOT_LEASE_HOLDER
     assert op.cmd("reset").accepted
-    cleared = op.wait_state(lambda s: not s.estop)
-    assert cleared.target_position == pytest.approx(HOME)
+    op.wait_state(lambda s: not s.estop)
+    # Home on the gated way the reset planned (in legs when the capsule drifted far).
+    op.wait_state(lambda s: s.target_position == pytest.approx(HOME), 60.0)
     assert op.jog("position", (0.0, 0.0, 0.0)).accepted
     op.wait_state(levitating, 30.0)
 

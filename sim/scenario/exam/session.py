@@ -50,6 +50,9 @@ class ReplanReason(StrEnum):
     RESUMED = "resumed"
     OFF_PATH = "off_path"
     UNSEEN_LEFT = "unseen_left"
+    GATE = "gate"
+    """The backend's gate refused the tour at its start or paused it at a step (the plan's
+    check and the gate's run-time judgement differ: another start, the watchdog)."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +161,9 @@ class ExamSession:
                 self._off_since = None
             elif self._off_path(snap):
                 self.pause(sim, OFF_PATH)
+            elif sim.preset is not None and sim.preset.state is PresetState.PAUSED:
+                # Only the gate pauses a touring preset (an operator's pause pauses the exam).
+                self._gate_stopped(sim)
             elif sim.preset is None or sim.preset.state is PresetState.DONE:
                 if self.replans_unseen >= self.settings.max_replans:
                     self._finish(sim)
@@ -171,6 +177,17 @@ class ExamSession:
         ):
             self._request(ReplanReason.OFF_PATH)
         return self.phase
+
+    def _gate_stopped(self, sim) -> None:
+        """The gate refused the tour or a step of it: plan again from here, or finish when the
+        re-plans are spent."""
+        self.gate_refusals += 1
+        sim.stop_preset()
+        if self.replans_unseen >= self.settings.max_replans:
+            self._finish(sim)
+        else:
+            self.replans_unseen += 1
+            self._request(ReplanReason.GATE)
 
     def replan(self, sim) -> ExamPlan | None:
         """Plan what is unseen from the loop's present state and start it as the preset
@@ -213,10 +230,11 @@ class ExamSession:
         if len(plan.views) == 0 or plan.tour.duration_s < 1.0:
             self._finish(sim)
             return
-        sim.start_preset(plan.tour)
         self.phase = ExamPhase.TOURING
         self.paused_why = None
         self._off_since = None
+        if not sim.start_preset(plan.tour).accepted:
+            self._gate_stopped(sim)
 
     def check_tour(
         self, q_rad: np.ndarray, tour, step_s: float = TOUR_CHECK_STEP_S
