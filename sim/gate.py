@@ -126,6 +126,10 @@ class GateLimits:
         violation_delay_s: Realized w below the threshold for longer than this is a
             violation [s].
         preset_sample_s: A preset's reference is predicted at least every this long [s].
+        rebase_rad: When the real arm is farther than this from the current target's predicted
+            way on any joint [rad] (the truth field or the capsule's lag took it elsewhere, e.g.
+            past the predicted wrist angle near its singularity), the next motion is predicted
+            from the real joints and the capsule's estimate (see :class:`GateBasis`).
     """
 
     w_threshold: float = 2.0
@@ -142,6 +146,7 @@ class GateLimits:
     max_ticks: int = 250
     violation_delay_s: float = 0.2
     preset_sample_s: float = 0.2
+    rebase_rad: float = math.radians(6.0)
 
 
 @dataclass(frozen=True)
@@ -189,7 +194,10 @@ HoldingPrediction = PathPrediction
 
 @dataclass(frozen=True)
 class GateBasis:
-    """What a new motion is judged from: the current target's prediction, now.
+    """What a new motion is judged from: the current target's prediction, now; or, when the
+    real arm has left that prediction by more than :attr:`GateLimits.rebase_rad`, the real
+    joints and the capsule's estimate (the way is then predicted from where the arm is;
+    ``w_hold`` stays the current target's predicted w).
 
     Attributes:
         q_rad: The predicted joints now (on the current target's predicted way) [rad].

@@ -261,8 +261,13 @@ class Simulation:
         return self._hold.w_hold
 
     def gate_basis(self) -> GateBasis:
-        """What a motion judged now starts from (the current target's prediction, now)."""
-        return self._hold.basis(self._t)
+        """What a motion judged now starts from: the current target's prediction, now, or the
+        real arm and the capsule's estimate when the arm has left it (:class:`GateBasis`)."""
+        basis = self._hold.basis(self._t)
+        q = self.servo.q_rad
+        if float(np.abs(q - basis.q_rad).max()) > self.config.gate.rebase_rad:
+            return GateBasis(q.copy(), self.ekf.position_m.copy(), basis.w_hold)
+        return basis
 
     def _predict(self, q: np.ndarray, capsule_m: np.ndarray, heading: np.ndarray):
         return self.predictor.predict(self.config.gate, q, capsule_m, capsule_m, heading)

@@ -252,3 +252,26 @@ def test_watchdog_fires_after_its_delay_and_clears() -> None:
     cleared = dog.update(0.36, 4.1, 4.0)
     assert cleared is not None and cleared.kind is NoticeKind.GATE_CLEARED and not dog.active
     assert dog.update(0.4, 3.0, 4.0) is None and dog.update(0.56, 3.0, 4.0) is None
+
+
+def test_the_basis_is_the_real_arm_once_it_has_left_the_prediction() -> None:
+    """Near the hover the arm follows its prediction (basis = prediction); once it has left
+    it by more than ``rebase_rad`` (here set to 0: any noise), the next motion is predicted
+    from the real joints and the capsule's estimate, with the same ``w_hold``."""
+    from dataclasses import replace
+
+    from sim.simulation import Simulation
+
+    sim = Simulation()
+    for _ in range(25 * 8):
+        sim.step_control()
+    predicted = sim._hold.basis(sim.t_s)  # the prediction alone
+    basis = sim.gate_basis()
+    deviation = float(np.abs(sim.servo.q_rad - predicted.q_rad).max())
+    assert 0.0 < deviation <= sim.config.gate.rebase_rad
+    np.testing.assert_array_equal(basis.q_rad, predicted.q_rad)
+    sim.reconfigure(gate=replace(sim.config.gate, rebase_rad=0.0))
+    real = sim.gate_basis()
+    np.testing.assert_array_equal(real.q_rad, sim.servo.q_rad)
+    np.testing.assert_array_equal(real.capsule_m, sim.ekf.position_m)
+    assert real.w_hold == sim.gate_basis().w_hold == sim.w_hold
