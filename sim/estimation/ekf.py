@@ -43,12 +43,11 @@ import numpy as np
 
 from sim.errors import NonFiniteError, OutOfRangeError, ShapeError
 from sim.estimation import ekf_kernel as kernel
+from sim.estimation.delayed import TIME_TOLERANCE_S, history_index, measurement_age_s
 from sim.validation import positive_scalar, scalar_in_range, vector3
 
 #: χ² quantile for 3 DOF at 99.9 %: a true measurement is rejected once in a thousand.
 CHI2_3DOF_999 = 16.266
-#: Slack on time comparisons [s]; plant clocks built by summing steps drift by less.
-TIME_TOLERANCE_S = 1e-6
 
 AccelFn = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """``accel_fn(p [m], v [m/s]) -> (a [m/s²] (3,), ∂a/∂p [1/s²] (3, 3), ∂a/∂v [1/s] (3, 3))``.
@@ -443,33 +442,19 @@ class CapsuleEKF:
         z = self._vec3("z_m", z_m)
         r = self._variances(noise_std_m)
         t_now = self._t
-        age = 0.0
-        if t_measured_s is not None:
-            t_m = float(t_measured_s)
-            if not math.isfinite(t_m):
-                raise NonFiniteError("t_measured_s", t_measured_s, "a finite time [s]")
-            if t_m > t_now + TIME_TOLERANCE_S:
-                raise OutOfRangeError(
-                    "t_measured_s", t_measured_s, f"a time ≤ the filter time {t_now!r} s"
-                )
-            age = max(t_now - t_m, 0.0)
+        age = measurement_age_s(t_measured_s, t_now)
         hist = self._history
-        j = len(hist) - 1
-        if age > TIME_TOLERANCE_S:
-            t_m = t_now - age
-            if t_m < hist[0].t - TIME_TOLERANCE_S:
-                # Older than the history: use it now, moved by v·age, with the velocity's
-                # uncertainty over that time added to its noise.
-                self.stale_count += 1
-                z = z + self._x[3:] * age
-                r = r + np.diag(self._P)[3:] * age * age
-            else:
-                while j > 0 and hist[j].t > t_m:
-                    j -= 1
-                if j + 1 < len(hist) and hist[j + 1].t - t_m < t_m - hist[j].t:
-                    j += 1
-                # Move the measurement to the stored step's time (at most half a step away).
-                z = z + hist[j].x[3:] * (hist[j].t - t_m)
+        j = history_index(hist, t_now, age)
+        if j is None:
+            # Older than the history: use it now, moved by v·age, with the velocity's
+            # uncertainty over that time added to its noise.
+            self.stale_count += 1
+            j = len(hist) - 1
+            z = z + self._x[3:] * age
+            r = r + np.diag(self._P)[3:] * age * age
+        elif age > TIME_TOLERANCE_S:
+            # Move the measurement to the stored step's time (at most half a step away).
+            z = z + hist[j].x[3:] * (hist[j].t - (t_now - age))
         return self._fuse(j, z, r, age)
 
     @staticmethod

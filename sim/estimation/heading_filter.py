@@ -62,14 +62,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.errors import NonFiniteError, OutOfRangeError, ShapeError
+from sim.estimation.delayed import TIME_TOLERANCE_S, history_index, measurement_age_s
 from sim.magnetics.dipole import MU0
 from sim.plant.body_model import CapsuleBody
 from sim.validation import positive_scalar, scalar_in_range, unit_vector3, vector3
 
 #: χ² quantile for 2 DOF at 99.9 %: a true measurement is rejected once in a thousand.
 CHI2_2DOF_999 = 13.816
-#: Slack on time comparisons [s].
-TIME_TOLERANCE_S = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -474,34 +473,20 @@ class HeadingFilter:
         sigma = positive_scalar("noise_std_rad", noise_std_rad)
         r = sigma * sigma
         t_now = self._t
-        age = 0.0
-        if t_measured_s is not None:
-            t_m = float(t_measured_s)
-            if not math.isfinite(t_m):
-                raise NonFiniteError("t_measured_s", t_measured_s, "a finite time [s]")
-            if t_m > t_now + TIME_TOLERANCE_S:
-                raise OutOfRangeError(
-                    "t_measured_s", t_measured_s, f"a time ≤ the filter time {t_now!r} s"
-                )
-            age = max(t_now - t_m, 0.0)
+        age = measurement_age_s(t_measured_s, t_now)
         hist = self._history
-        j = len(hist) - 1
-        if age > TIME_TOLERANCE_S:
-            t_m = t_now - age
-            if t_m < hist[0].t - TIME_TOLERANCE_S:
-                # Older than the history: use it now, moved along the rate, its noise grown by
-                # the rate's uncertainty over its age.
-                self.stale_count += 1
-                zv = _exp_transport(zv, _tangent(zv, self._v * age))[0]
-                r = r + float(self._P[1, 1]) * age * age
-            else:
-                while j > 0 and hist[j].t > t_m:
-                    j -= 1
-                if j + 1 < len(hist) and hist[j + 1].t - t_m < t_m - hist[j].t:
-                    j += 1
-                shift = hist[j].t - t_m  # at most half a step, either sign
-                if shift != 0.0:
-                    zv = _exp_transport(zv, _tangent(zv, hist[j].v * shift))[0]
+        j = history_index(hist, t_now, age)
+        if j is None:
+            # Older than the history: use it now, moved along the rate, its noise grown by
+            # the rate's uncertainty over its age.
+            self.stale_count += 1
+            j = len(hist) - 1
+            zv = _exp_transport(zv, _tangent(zv, self._v * age))[0]
+            r = r + float(self._P[1, 1]) * age * age
+        elif age > TIME_TOLERANCE_S:
+            shift = hist[j].t - (t_now - age)  # at most half a step, either sign
+            if shift != 0.0:
+                zv = _exp_transport(zv, _tangent(zv, hist[j].v * shift))[0]
         return self._fuse(j, zv, r, age)
 
     def _fuse(self, j: int, z: np.ndarray, r: float, age: float) -> HeadingUpdate:
