@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -31,6 +30,7 @@ from dataclasses import replace
 
 from server.backend import Backend, open_announcing, run_replay
 from server.loop import Pacing
+from server.process import configure_logging, stop_on_signals
 from server.ratelimit import RateLimits
 from server.zenoh_config import DEFAULT_PORT, backend_config, summary
 from sim.errors import MagcapError
@@ -236,23 +236,15 @@ def stop_camera(proc: subprocess.Popen | None) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(),
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
-    )
+    configure_logging(args.log_level)
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    stop = threading.Event()
     backend: Backend | None = None
 
-    def on_signal(signum: int, _frame: object) -> None:
-        log.info("signal %d: stopping", signum)
-        stop.set()
+    def stop_backend() -> None:
         if backend is not None:
             backend.stop()
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_on_signals(stop_backend)
     try:
         config = backend_config(args.port, args.zenoh_config)
         log.info("zenoh: %s", summary(config))

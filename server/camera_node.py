@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import signal
 import sys
 import threading
 import time
@@ -36,6 +35,7 @@ import numpy as np
 import zenoh
 
 from server import protocol as proto
+from server.process import configure_logging, stop_on_signals
 from server.zenoh_config import DEFAULT_PORT, client_config
 from sim.camera import (
     CapsuleCameraRenderer,
@@ -251,15 +251,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(),
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
-    )
+    configure_logging(args.log_level)
     os.nice(NICENESS)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = stop_on_signals()
     from sim.camera.scenes import camera_scene  # the mesh: a second or so to build
     from sim.params import load_params
 
