@@ -20,7 +20,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from bench import anatomy, camera, control, gate, physics, server, ui
+from bench import anatomy, camera, control, exam, gate, physics, server, ui
 
 GROUPS: dict[str, ModuleType] = {
     "physics": physics,
@@ -30,6 +30,7 @@ GROUPS: dict[str, ModuleType] = {
     "server": server,
     "ui": ui,
     "camera": camera,
+    "exam": exam,
 }
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"

@@ -33,20 +33,6 @@ KEYS = {
 BAND_INSIDE_M, BAND_OUTSIDE_M = 0.009, 0.002
 
 
-KEYS = {
-    "stomach_faces": "faces of the default phantom",
-    "stomach_volume_l": "its water volume [L]",
-    "stomach_greater_curvature_mm": "its greater-curvature length [mm]",
-    "stomach_generate_s": "generating one phantom (implicit field, marching cubes, simplify) [s]",
-    "stomach_sdf_build_s": "building its signed distance grid (libigl, uncached) [s]",
-    "stomach_sdf_error_mm_max": "grid vs exact distance in the contact band, worst [mm]",
-    "stomach_sdf_error_mm_p99": "the same, 99th percentile [mm]",
-    "stomach_sdf_lookup_us_p50": "one distance lookup from Python [µs]",
-    "plant_step_us_stomach_wall_p50": "one 1 kHz plant step resting on the stomach wall [µs]",
-    "plant_step_us_stomach_free_p50": "one plant step sinking freely in the stomach [µs]",
-}
-
-
 def run() -> dict[str, float]:
     mesh = default_stomach()
     figures: dict[str, float] = {

@@ -79,8 +79,10 @@ def run_exam(spec: ExamSpec, out: Path | None = None) -> dict:
     setup_s = time.perf_counter() - wall0
     lumen = planner.lumen
     period = sim.config.controller.period_s
-    sim.target_position_m = planner.home_m.copy()
-    sim.target_heading = np.array([0.0, 0.0, -1.0])
+    # The start pose, through the gate like every motion (its prediction is the gate's basis).
+    start = sim.gate_target(planner.home_m, np.array([0.0, 0.0, -1.0]))
+    if not start.accepted:
+        raise RuntimeError(f"the exam's start pose is refused by the gate: {start.reason}")
     for _ in range(round(spec.settle_s / period)):
         sim.step_control()
     session = ExamSession(planner, ExamSettings())
