@@ -68,7 +68,19 @@ def settle(c: Client, seconds: float = 2.0) -> proto.State:
 
 
 def test_jogs_toward_the_wrist_singularity_are_refused_and_a_jog_back_accepted(op: Client) -> None:
-    """Heading jogs of 10° about world +x from the hover tilt −z toward +y: w falls below 2."""
+    """Heading jogs of 10° about world +x from the hover tilt −z toward +y: w falls (≈ 39 at the
+    hover, below 20 within 8 jogs; where heading is given up near the singularity the branch
+    the arm takes keeps w above the default threshold of 2, so the test sets 20)."""
+    assert op.cmd("config", w_threshold=20.0).accepted
+    try:
+        _jog_toward_the_singularity_and_back(op)
+    finally:
+        assert op.cmd("config", w_threshold=2.0).accepted
+    # Home again for the other tests.
+    go_home(op)
+
+
+def _jog_toward_the_singularity_and_back(op: Client) -> None:
     step = (math.radians(10.0), 0.0, 0.0)
     replies = []
     for _ in range(12):
@@ -104,8 +116,6 @@ def test_jogs_toward_the_wrist_singularity_are_refused_and_a_jog_back_accepted(o
     back = op.jog("heading", tuple(-x for x in step))
     assert back.accepted, back
     assert back.w_predicted > back.w_hold and back.w_predicted >= threshold > w_gate
-    # Home again for the other tests.
-    go_home(op)
 
 
 HOME = (0.45, 0.0, -0.20)
