@@ -67,6 +67,11 @@ class PoseVerdict:
     magnet_m: np.ndarray | None
 
 
+def wrist_sine(q_rad: np.ndarray) -> float:
+    """|sin q5|: 0 at the wrist singularity (q5 = 0 or π), 1 farthest from it."""
+    return abs(math.sin(float(q_rad[4])))
+
+
 class PoseGate:
     """Judges capsule poses with the gate (module docstring).
 
@@ -105,6 +110,29 @@ class PoseGate:
         )
         self.calls = 0
 
+    def escapes(
+        self,
+        verdict: PoseVerdict,
+        q_rad: np.ndarray,
+        position_m: np.ndarray,
+        heading: np.ndarray,
+        q_leg_rad: np.ndarray,
+        w_leg: float,
+    ) -> bool:
+        """Whether a leg sample refused only by the plan's preferences may still be taken, on a
+        leg that leaves a poor start (a re-plan after the tour stopped near a singularity): the
+        wrist rule, when the sample is no nearer the wrist singularity than the leg's start
+        ``q_leg_rad``; w below the plan's margin, when the operator's gate accepts the sample
+        (judged from ``q_rad``) with w no lower than the leg's start ``w_leg``."""
+        if verdict.q_rad is None:
+            return False
+        if verdict.code == WRIST:
+            return wrist_sine(verdict.q_rad) >= wrist_sine(q_leg_rad) - 1e-9
+        if verdict.code in (MARGIN, GateCode.SINGULAR.value):
+            d = self.judge(q_rad, position_m, heading)
+            return bool(d.accepted and d.w_gate is not None and d.w_gate >= w_leg)
+        return False
+
     def judge(
         self, q_start_rad: np.ndarray, position_m: np.ndarray, heading: np.ndarray
     ) -> GateDecision:
@@ -127,11 +155,13 @@ class PoseGate:
             why = f"w {d.w_predicted:.2f} below the plan's {self.w_plan:.2f}"
             return PoseVerdict(False, MARGIN, why, q, d.w_predicted, reached, magnet.position_m)
         magnet_m = magnet.position_m
-        if abs(math.sin(float(q[4]))) < math.sin(WRIST_MARGIN_RAD):
-            why = f"wrist-2 at {math.degrees(float(q[4])):.0f}°, within 15° of its singularity"
-            return PoseVerdict(False, WRIST, why, q, d.w_predicted, reached, magnet_m)
         if self.magnet_clear is not None:
             why = self.magnet_clear(magnet_m)
             if why is not None:
                 return PoseVerdict(False, ENVELOPE, why, q, d.w_predicted, reached, magnet_m)
+        # Last, so that a WRIST verdict means every other check passed (a leg that leaves the
+        # singularity may then be taken: :meth:`escapes`).
+        if wrist_sine(q) < math.sin(WRIST_MARGIN_RAD):
+            why = f"wrist-2 at {math.degrees(float(q[4])):.0f}°, within 15° of its singularity"
+            return PoseVerdict(False, WRIST, why, q, d.w_predicted, reached, magnet_m)
         return PoseVerdict(True, GateCode.OK.value, None, q, d.w_predicted, reached, magnet_m)

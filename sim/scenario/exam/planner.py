@@ -423,6 +423,7 @@ class ExamPlanner:
         code of the first refusal."""
         step = self.settings.segment_step_s
         q, w_min = q0, math.inf
+        w_leg = None
         # A leg may start closer to the wall than the margin (the capsule resting on it): it
         # must then not get closer.
         start_gap = float(self.lumen.capsule_clearance_m(p0, h0)[0])
@@ -438,7 +439,11 @@ class ExamPlanner:
                     return "wall"
                 v = self.gate.check(q, ps, hs)
                 if not v.ok:
-                    return v.code
+                    if w_leg is None:  # the start's w under the operator's gate, once
+                        start = self.gate.judge(q0, p0, h0)
+                        w_leg = start.w_gate if start.accepted else math.inf
+                    if not self.gate.escapes(v, q, ps, hs, q0, w_leg):
+                        return v.code
                 q, w_min = v.q_rad, min(w_min, float(v.w))
             t_prev, p_prev, h_prev = t, np.asarray(p, float), np.asarray(h, float)
         return q, w_min

@@ -40,3 +40,28 @@ def test_pose_gate_keeps_a_margin_above_the_threshold(arm, params, q_hover) -> N
     loose = PoseGate(arm, params, limits, w_margin=0.1).check(q_hover, centre, DOWN)
     assert loose.ok and loose.w >= 0.88 * w_hover
     assert np.degrees(np.arccos(np.clip(loose.heading @ DOWN, -1, 1))) < 2.0
+
+
+def test_a_leg_may_leave_a_poor_start_but_not_get_nearer_the_wrist_singularity(
+    arm, params, q_hover
+) -> None:
+    """The plan's wrist rule is a preference: a leg that starts near the singularity (a re-plan
+    where the tour stopped) may go on while it moves away from it, never toward it; any other
+    refusal stands."""
+    from sim.scenario.exam.gating import WRIST, PoseVerdict
+
+    gate = PoseGate(arm, params, GateLimits())
+    centre = np.asarray(params.scene.tank_center_m)
+
+    def wrist(q5: float) -> np.ndarray:
+        q = np.array(q_hover, dtype=float)
+        q[4] = q5
+        return q
+
+    start = wrist(np.radians(5.0))
+    away = PoseVerdict(False, WRIST, "near", wrist(np.radians(10.0)), 30.0, DOWN, centre)
+    nearer = PoseVerdict(False, WRIST, "near", wrist(np.radians(3.0)), 30.0, DOWN, centre)
+    other = PoseVerdict(False, "joint_limit", "limit", wrist(np.radians(10.0)), 30.0, DOWN, None)
+    assert gate.escapes(away, start, centre, DOWN, start, 30.0)
+    assert not gate.escapes(nearer, start, centre, DOWN, start, 30.0)
+    assert not gate.escapes(other, start, centre, DOWN, start, 30.0)
