@@ -166,7 +166,6 @@ class PathPrediction:
         heading_error_rad: Remaining heading error [rad].
         p_norm_m: ‖p‖ at ``q_rad`` [m].
         p_norm_min_m: Smallest ‖p‖ on the way [m].
-        magnet_z_min_m: Lowest magnet centre on the way [m].
     """
 
     q_path_rad: np.ndarray
@@ -181,7 +180,11 @@ class PathPrediction:
     heading_error_rad: float
     p_norm_m: float
     p_norm_min_m: float
-    magnet_z_min_m: float
+
+    @property
+    def magnet_z_min_m(self) -> float:
+        """Lowest magnet centre on the way [m]."""
+        return float(self.magnet_path_m[:, 2].min())
 
     @property
     def ticks(self) -> int:
@@ -274,7 +277,7 @@ def predict_path(
     max_ticks = max_ticks + math.ceil(math.sqrt(float((target - p) @ (target - p))) / reach)
     qs, ps, ms = [q.copy()], [p.copy()], []
     w_min = math.inf
-    p_min = z_min = math.inf
+    p_min = math.inf
     w_start = math.nan
     settled = 0
     for k in range(max_ticks + 1):
@@ -296,7 +299,6 @@ def predict_path(
         w_min = min(w_min, w)
         p_norm = math.sqrt(float(jac.p_m @ jac.p_m))
         p_min = min(p_min, p_norm)
-        z_min = min(z_min, float(jac.pose.position_m[2]))
         ms.append(jac.pose.position_m.copy())
         dq_max = float(np.abs(step.dq_rad).max())
         at_target = gap_norm == 0.0
@@ -316,7 +318,6 @@ def predict_path(
                 heading_error_rad=h_err,
                 p_norm_m=p_norm,
                 p_norm_min_m=p_min,
-                magnet_z_min_m=z_min,
             )
         q = step.q_command_rad
         p = target.copy() if gap_norm <= reach else p + gap * (reach / gap_norm)

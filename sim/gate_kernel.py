@@ -388,7 +388,7 @@ def predict_kernel(
         ``gains``: (kp, max_error, max_force, max_force_change, max_heading_step, r_step,
         damping, reach, unweighted). Returns (q_path, p_path, m_path, n, scalars): the magnet
     centre at each configuration of the way in ``m_path``, and scalars
-        (f_err, h_err, w_end, w_min, w_start, p_norm, p_min, z_min).
+        (f_err, h_err, w_end, w_min, w_start, p_norm, p_min).
     """
     kp, max_error, max_force, max_df, max_dh, r_step, damping, reach, unweighted = gains
     tol_f = FORCE_TOLERANCE * weight_n
@@ -403,7 +403,6 @@ def predict_kernel(
     p_path[0] = p
     w_min = math.inf
     p_min = math.inf
-    z_min = math.inf
     w_start = math.nan
     settled = 0
     signs = np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
@@ -485,7 +484,6 @@ def predict_kernel(
         w_min = min(w_min, w)
         p_norm = _norm3(rel)
         p_min = min(p_min, p_norm)
-        z_min = min(z_min, p_a[2])
         dq_max = 0.0
         for i in range(N_JOINTS):
             dq_max = max(dq_max, abs(dq[i]))
@@ -496,13 +494,13 @@ def predict_kernel(
         if settled >= 2 or tick == total:
             cos = h_hat[0] * heading[0] + h_hat[1] * heading[1] + h_hat[2] * heading[2]
             h_err = math.acos(min(1.0, max(-1.0, cos)))
-            scalars = np.array([f_err, h_err, w, w_min, w_start, p_norm, p_min, z_min])
+            scalars = np.array([f_err, h_err, w, w_min, w_start, p_norm, p_min])
             return q_path, p_path, m_path, tick, scalars
         q = q + dq
         p = target.copy() if gap_norm <= reach else p + gap * (reach / gap_norm)
         q_path[tick + 1] = q
         p_path[tick + 1] = p
-    return q_path, p_path, m_path, total, np.full(8, math.nan)  # not reached
+    return q_path, p_path, m_path, total, np.full(7, math.nan)  # not reached
 
 
 class CompiledPredictor:
@@ -548,7 +546,7 @@ class CompiledPredictor:
             np.array(target_m, dtype=np.float64), np.array(heading, dtype=np.float64),
             gains, w_inv, q_lo, q_hi, dq_cap, int(max_ticks),
         )  # fmt: skip
-        f_err, h_err, w, w_min, w_start, p_norm, p_min, z_min = sc.tolist()
+        f_err, h_err, w, w_min, w_start, p_norm, p_min = sc.tolist()
         return PathPrediction(
             q_path_rad=q_path[: n + 1],
             p_path_m=p_path[: n + 1],
@@ -562,5 +560,4 @@ class CompiledPredictor:
             heading_error_rad=h_err,
             p_norm_m=p_norm,
             p_norm_min_m=p_min,
-            magnet_z_min_m=z_min,
         )
