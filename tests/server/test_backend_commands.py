@@ -217,8 +217,17 @@ def test_estop_freezes_the_arm_until_reset(op: Client) -> None:
     assert not other.accepted and other.code == C.NOT_LEASE_HOLDER
     assert op.cmd("reset").accepted
     op.wait_state(lambda s: not s.estop)
-    # Home on the gated way the reset planned (in legs when the capsule drifted far).
-    op.wait_state(lambda s: s.target_position == pytest.approx(HOME), 60.0)
+    # Home on the gated way the reset planned (in legs when the capsule drifted far). A leg
+    # the gate refuses on the way ends the route where it is (an event says why): the
+    # operator resets again from there, as here, up to three times.
+    for attempt in range(3):
+        try:
+            op.wait_state(lambda s: s.target_position == pytest.approx(HOME), 40.0)
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
+            assert op.cmd("reset").accepted
     assert op.jog("position", (0.0, 0.0, 0.0)).accepted
     op.wait_state(levitating, 30.0)
 
