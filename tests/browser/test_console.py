@@ -294,10 +294,24 @@ def test_the_gate_preview_marks_the_buttons_before_a_click(page: Any, stack: Sta
         )
         assert len(codes) == 12, codes
         assert "would be refused" in page.locator("#magcap-preview").text_content()
-        refused = next(label for label, code in codes.items() if code == "refused")
-        before = stack.probe.state.target_position, stack.probe.state.target_heading
-        h.button(page, refused).click(force=True)
-        page.locator(".mantine-Notification-root", has_text=f"Refused: jog {refused}").wait_for()
+        # The preview is up to 0.25 s old and the arm's noise moves the gate's basis: a
+        # button marked refused is clicked, from a fresh preview, until one click is refused.
+        for attempt in range(3):
+            codes = h.wait_for(
+                lambda: (c := _preview_codes(page)) and "refused" in c.values() and c,
+                "a button marked would be refused",
+                timeout_s=20.0,
+            )
+            refused = next(label for label, code in codes.items() if code == "refused")
+            before = stack.probe.state.target_position, stack.probe.state.target_heading
+            h.button(page, refused).click(force=True)
+            notice = page.locator(".mantine-Notification-root", has_text=f"Refused: jog {refused}")
+            try:
+                notice.wait_for(timeout=5_000)
+                break
+            except Exception:
+                if attempt == 2:
+                    raise
         now = stack.probe.state
         assert (now.target_position, now.target_heading) == before
         allowed = [label for label, code in codes.items() if code in ("ok", "near")]
