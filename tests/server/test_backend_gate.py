@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -59,12 +60,16 @@ def test_accepted_jogs_keep_the_rule_and_the_realized_w(op: Client, field, fract
     assert op.cmd("config", field_model=field, w_threshold=threshold).accepted
     t0 = op.wait_sim_time(0.1).t
     try:
+        sent = time.monotonic()
         first = op.jog("position", (0.0, 0.0, 0.0005))
         # Near the home hover the prediction is above every threshold tried; only the
         # watchdog (the realized w below the threshold, e.g. at 0.9 x on the distorted field)
-        # may refuse it, and then the state says so.
+        # may refuse it, and then the states around the reply say so (the flag may clear
+        # again before the next state: the run is free, many times real time).
         if not first.accepted:
-            assert first.code == C.GATE_VIOLATION and op.latest().gate_violation, first
+            around = [x for at, x in op.states if at >= sent - 0.2]
+            assert first.code == C.GATE_VIOLATION, first
+            assert any(x.gate_violation for x in around), first
         for kind, frame, raw, pause in sequence:
             norm = math.sqrt(sum(x * x for x in raw))
             scale = MAX[kind] / max(1.0, norm)
