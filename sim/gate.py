@@ -181,6 +181,40 @@ class PathPrediction:
     p_norm_m: float
     p_norm_min_m: float
 
+    @classmethod
+    def of_way(
+        cls,
+        q_path_rad: np.ndarray,
+        p_path_m: np.ndarray,
+        magnet_path_m: np.ndarray,
+        *,
+        force_tolerance_n: float,
+        force_error_n: float,
+        heading_error_rad: float,
+        w: float,
+        w_min_along: float,
+        w_start: float,
+        p_norm_m: float,
+        p_norm_min_m: float,
+    ) -> PathPrediction:
+        """The prediction of a way whose last configuration holds the target (the Python loop
+        and the compiled one both end here): converged when ‖f‖ < 10 × the settling tolerance."""
+        q_path_rad = np.asarray(q_path_rad, dtype=float)
+        return cls(
+            q_path_rad=q_path_rad,
+            p_path_m=np.asarray(p_path_m, dtype=float),
+            magnet_path_m=np.asarray(magnet_path_m, dtype=float),
+            q_rad=q_path_rad[-1].copy(),
+            converged=force_error_n < 10 * force_tolerance_n,
+            w=w,
+            w_min_along=w_min_along,
+            w_start=w_start,
+            force_error_n=force_error_n,
+            heading_error_rad=heading_error_rad,
+            p_norm_m=p_norm_m,
+            p_norm_min_m=p_norm_min_m,
+        )
+
     @property
     def magnet_z_min_m(self) -> float:
         """Lowest magnet centre on the way [m]."""
@@ -305,17 +339,16 @@ def predict_path(
         settled = settled + 1 if at_target and f_err < tol_f and dq_max < SETTLED_STEP_RAD else 0
         if settled >= 2 or k == max_ticks:
             h_err = math.acos(min(1.0, max(-1.0, float(jac.h_hat @ heading))))
-            return PathPrediction(
-                q_path_rad=np.array(qs),
-                p_path_m=np.array(ps),
-                magnet_path_m=np.array(ms),
-                q_rad=q.copy(),
-                converged=f_err < 10 * tol_f,
+            return PathPrediction.of_way(
+                qs,
+                ps,
+                ms,
+                force_tolerance_n=tol_f,
+                force_error_n=f_err,
+                heading_error_rad=h_err,
                 w=w,
                 w_min_along=w_min,
                 w_start=w_start,
-                force_error_n=f_err,
-                heading_error_rad=h_err,
                 p_norm_m=p_norm,
                 p_norm_min_m=p_min,
             )

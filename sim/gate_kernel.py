@@ -547,17 +547,16 @@ class CompiledPredictor:
             gains, w_inv, q_lo, q_hi, dq_cap, int(max_ticks),
         )  # fmt: skip
         f_err, h_err, w, w_min, w_start, p_norm, p_min = sc.tolist()
-        return PathPrediction(
-            q_path_rad=q_path[: n + 1],
-            p_path_m=p_path[: n + 1],
-            magnet_path_m=m_path[: n + 1],
-            q_rad=q_path[n].copy(),
-            converged=f_err < 10 * FORCE_TOLERANCE * self.weight_n,
+        return PathPrediction.of_way(
+            q_path[: n + 1],
+            p_path[: n + 1],
+            m_path[: n + 1],
+            force_tolerance_n=FORCE_TOLERANCE * self.weight_n,
+            force_error_n=f_err,
+            heading_error_rad=h_err,
             w=w,
             w_min_along=w_min,
             w_start=w_start,
-            force_error_n=f_err,
-            heading_error_rad=h_err,
             p_norm_m=p_norm,
             p_norm_min_m=p_min,
         )
