@@ -41,6 +41,10 @@ ENVELOPE = "body_envelope"
 WRIST = "wrist_singular"
 #: The plan keeps the wrist-2 angle this far from 0 and π [rad] (see :class:`PoseGate`).
 WRIST_MARGIN_RAD = math.radians(15.0)
+#: A leg out of a start within that margin may come this much nearer the singularity than its
+#: start (|sin q5| of ≈ 5°): a wrist resting at the singularity (an operator's pose looking
+#: sideways) leaves it through configurations that wobble around it, or across it.
+WRIST_ESCAPE_SINE = math.sin(math.radians(5.0))
 
 
 @dataclass(frozen=True)
@@ -122,12 +126,12 @@ class PoseGate:
         """Whether a leg sample refused only by the plan's preferences may still be taken, on a
         leg that leaves a poor start (a re-plan after the tour stopped near a singularity): the
         wrist rule, when the sample is no nearer the wrist singularity than the leg's start
-        ``q_leg_rad``; w below the plan's margin, when the operator's gate accepts the sample
+        ``q_leg_rad`` (less :data:`WRIST_ESCAPE_SINE`); w below the plan's margin, when the operator's gate accepts the sample
         (judged from ``q_rad``) with w no lower than the leg's start ``w_leg``."""
         if verdict.q_rad is None:
             return False
         if verdict.code == WRIST:
-            return wrist_sine(verdict.q_rad) >= wrist_sine(q_leg_rad) - 1e-9
+            return wrist_sine(verdict.q_rad) >= wrist_sine(q_leg_rad) - WRIST_ESCAPE_SINE
         if verdict.code in (MARGIN, GateCode.SINGULAR.value):
             d = self.judge(q_rad, position_m, heading)
             return bool(d.accepted and d.w_gate is not None and d.w_gate >= w_leg)

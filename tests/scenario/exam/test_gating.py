@@ -46,22 +46,26 @@ def test_a_leg_may_leave_a_poor_start_but_not_get_nearer_the_wrist_singularity(
     arm, params, q_hover
 ) -> None:
     """The plan's wrist rule is a preference: a leg that starts near the singularity (a re-plan
-    where the tour stopped) may go on while it moves away from it, never toward it; any other
-    refusal stands."""
-    from sim.scenario.exam.gating import WRIST, PoseVerdict
+    where the tour stopped) may go on while it moves away from it, or wobbles no more than
+    WRIST_ESCAPE_SINE nearer it, never farther toward it; any other refusal stands."""
+    from sim.scenario.exam.gating import WRIST, WRIST_ESCAPE_SINE, PoseVerdict
 
     gate = PoseGate(arm, params, GateLimits())
     centre = np.asarray(params.scene.tank_center_m)
 
-    def wrist(q5: float) -> np.ndarray:
+    def wrist(q5_deg: float) -> np.ndarray:
         q = np.array(q_hover, dtype=float)
-        q[4] = q5
+        q[4] = np.radians(q5_deg)
         return q
 
-    start = wrist(np.radians(5.0))
-    away = PoseVerdict(False, WRIST, "near", wrist(np.radians(10.0)), 30.0, DOWN, centre)
-    nearer = PoseVerdict(False, WRIST, "near", wrist(np.radians(3.0)), 30.0, DOWN, centre)
-    other = PoseVerdict(False, "joint_limit", "limit", wrist(np.radians(10.0)), 30.0, DOWN, None)
-    assert gate.escapes(away, start, centre, DOWN, start, 30.0)
-    assert not gate.escapes(nearer, start, centre, DOWN, start, 30.0)
-    assert not gate.escapes(other, start, centre, DOWN, start, 30.0)
+    def verdict(q5_deg: float, code: str = WRIST) -> PoseVerdict:
+        return PoseVerdict(False, code, "near", wrist(q5_deg), 30.0, DOWN, centre)
+
+    start = wrist(8.0)
+    assert np.sin(np.radians(8.0)) - np.sin(np.radians(4.0)) < WRIST_ESCAPE_SINE
+    assert gate.escapes(verdict(10.0), start, centre, DOWN, start, 30.0)  # away
+    assert gate.escapes(verdict(4.0), start, centre, DOWN, start, 30.0)  # a wobble nearer
+    far = wrist(12.0)
+    assert np.sin(np.radians(12.0)) - np.sin(np.radians(1.0)) > WRIST_ESCAPE_SINE
+    assert not gate.escapes(verdict(1.0), far, centre, DOWN, far, 30.0)  # toward it
+    assert not gate.escapes(verdict(10.0, "joint_limit"), start, centre, DOWN, start, 30.0)
