@@ -24,6 +24,9 @@ from sim.anatomy.shape import Centreline, StomachShape, centreline
 from sim.anatomy.stats import greater_curvature_points, measure
 from sim.errors import InvalidInputError
 
+#: The construction's version: bumped when a change of this module or of :mod:`sim.anatomy.shape`
+#: changes the mesh that a shape gives (caches of generated variants are keyed by it).
+GENERATOR_VERSION = 2
 #: Marching-cubes grid spacing [m]: resolves the folds (a few mm wide) and the 9 mm stubs.
 GRID_SPACING_M = 1.25e-3
 #: Largest geometric deviation [m] the decimation may introduce (grown if too many faces remain).
@@ -36,6 +39,8 @@ U_HOME = 0.40
 CARDIA_RADIUS_M = 0.024
 #: Half-width of the angulus' window along the centreline (normalized arc length).
 ANGULUS_HALF_WIDTH_U = 0.055
+#: The pyloric canal's label begins this far (in u) before the canal's narrowest part.
+PYLORUS_U = 0.035
 #: The angulus is the lesser-curvature side: |θ| beyond this [rad] (θ = 0 greater curvature).
 ANGULUS_MIN_THETA_RAD = math.radians(105.0)
 
@@ -119,7 +124,7 @@ def label_faces(line: Centreline, centroids_m: np.ndarray, spheres, stubs, folds
     """The landmark of each face, from its centroid (stomach-local frame [m]).
 
     Cardia: within :data:`CARDIA_RADIUS_M` of the junction, or on the oesophageal stub.
-    Pylorus: the canal (u ≥ u_pylorus − 0.03) and the duodenal stub. Fundus: above the horizontal
+    Pylorus: the canal (u ≥ u_pylorus − :data:`PYLORUS_U`) and the duodenal stub. Fundus: above the horizontal
     through the cardia (superior, y) on the upper part. Angulus: the lesser-curvature side within
     :data:`ANGULUS_HALF_WIDTH_U` of the incisura. Body above the angulus' level, antrum below.
     """
@@ -135,7 +140,7 @@ def label_faces(line: Centreline, centroids_m: np.ndarray, spheres, stubs, folds
         np.abs(theta) > ANGULUS_MIN_THETA_RAD
     )
     labels[angulus] = landmark_index(Landmark.ANGULUS)
-    pylorus = (u >= line.u_pylorus - 0.03) | (part == fk.PART_DUODENUM)
+    pylorus = (u >= line.u_pylorus - PYLORUS_U) | (part == fk.PART_DUODENUM)
     labels[pylorus] = landmark_index(Landmark.PYLORUS)
     near_cardia = np.linalg.norm(pts - line.cardia_m, axis=1) < CARDIA_RADIUS_M * scale
     cardia = near_cardia | (part == fk.PART_OESOPHAGUS)

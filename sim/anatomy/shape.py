@@ -10,10 +10,14 @@ fundus is posterior (it holds the water) and the antrum anterior, hence the cent
 Two closed stubs join the lumen: the oesophagus at the cardia and the duodenum past the pylorus,
 both narrower than the capsule (the capsule stays in the stomach, as with a closed sphincter).
 
-Proportions follow a water-distended adult stomach of ≈ 1 L (0.8–1.5 L): body diameter
-≈ 70–90 mm, antrum narrowing to a pyloric canal of ≈ 10 mm; the greater curvature is measured
-along the convex margin (:mod:`sim.anatomy.stats`). :meth:`StomachShape.variant` draws the
-shape parameters from a seed within those proportions (seed 0: the nominal shape).
+Proportions follow a water-distended adult stomach of ≈ 1 L (0.8–1.5 L) with a greater
+curvature of ≈ 250–300 mm, measured along the convex margin (:mod:`sim.anatomy.stats`): a short,
+wide J, body diameter ≈ 85–90 mm in the coronal plane (deeper anteroposteriorly), antrum
+narrowing to a pyloric canal of ≈ 10 mm. A longer, slimmer J of the same volume has a greater
+curvature of 320–350 mm. The fundus lies ≈ 20 mm posterior of the bottom of the J (after the
+stretch), the antrum rises anteriorly. :meth:`StomachShape.variant` draws the shape parameters
+from a seed within those proportions (seed 0: the nominal shape; every seed 0–30 measured within
+both ranges).
 """
 
 from __future__ import annotations
@@ -51,14 +55,14 @@ class StomachShape:
         seed: Seed of the folds' meander (their phases).
     """
 
-    scale: float = 0.95
-    j_curvature: float = 0.5
-    body_length_m: float = 0.075
-    antrum_length_m: float = 0.048
-    fundus_radius_m: float = 0.038
-    body_radius_m: float = 0.042
-    antrum_radius_m: float = 0.031
-    depth_ratio: float = 1.5
+    scale: float = 0.835
+    j_curvature: float = 0.1
+    body_length_m: float = 0.068
+    antrum_length_m: float = 0.040
+    fundus_radius_m: float = 0.039
+    body_radius_m: float = 0.053
+    antrum_radius_m: float = 0.030
+    depth_ratio: float = 1.6
     rugae_depth_m: float = 0.0032
     rugae_count: int = 18
     seed: int = 0
@@ -67,10 +71,10 @@ class StomachShape:
     RANGES = {
         "scale": (0.7, 1.3),
         "j_curvature": (0.0, 1.0),
-        "body_length_m": (0.06, 0.15),
+        "body_length_m": (0.05, 0.15),
         "antrum_length_m": (0.035, 0.10),
         "fundus_radius_m": (0.034, 0.060),
-        "body_radius_m": (0.030, 0.056),
+        "body_radius_m": (0.030, 0.062),
         "antrum_radius_m": (0.022, 0.042),
         "depth_ratio": (1.0, 1.8),
         "rugae_depth_m": (0.0, 0.006),
@@ -78,14 +82,14 @@ class StomachShape:
     }
     #: Ranges the seeded variants are drawn from (a subset of RANGES, keeping 0.8–1.5 L).
     VARIANT_RANGES = {
-        "scale": (0.93, 1.02),
-        "j_curvature": (0.3, 0.7),
-        "body_length_m": (0.068, 0.082),
-        "antrum_length_m": (0.042, 0.054),
-        "fundus_radius_m": (0.035, 0.041),
-        "body_radius_m": (0.040, 0.045),
-        "antrum_radius_m": (0.028, 0.034),
-        "depth_ratio": (1.4, 1.6),
+        "scale": (0.83, 0.855),
+        "j_curvature": (0.0, 0.3),
+        "body_length_m": (0.064, 0.072),
+        "antrum_length_m": (0.038, 0.043),
+        "fundus_radius_m": (0.036, 0.041),
+        "body_radius_m": (0.051, 0.054),
+        "antrum_radius_m": (0.028, 0.032),
+        "depth_ratio": (1.52, 1.68),
         "rugae_depth_m": (0.0025, 0.0040),
         "rugae_count": (15, 21),
     }
@@ -171,16 +175,16 @@ def centreline(shape: StomachShape) -> Centreline:
     rise = math.radians(18.0 + 42.0 * shape.j_curvature)
     a_len = shape.antrum_length_m * 1e3
     b_len = shape.body_length_m * 1e3
-    bottom = np.array([0.0, 0.0, 14.0])
-    mid_dir = np.array([-math.cos(0.55 * rise), math.sin(0.55 * rise), 0.08])
-    end_dir = np.array([-math.cos(rise), math.sin(rise), -0.05])
+    bottom = np.array([0.0, 0.0, 7.0])
+    mid_dir = np.array([-math.cos(0.55 * rise), math.sin(0.55 * rise), 0.04])
+    end_dir = np.array([-math.cos(rise), math.sin(rise), -0.025])
     antrum_mid = bottom + 0.5 * a_len * mid_dir / np.linalg.norm(mid_dir)
     pylorus = antrum_mid + 0.5 * a_len * end_dir / np.linalg.norm(end_dir)
     control = np.array(
         [
-            [24.0, b_len, -20.0],
-            [30.0, 0.70 * b_len, -8.0],
-            [22.0, 0.35 * b_len, 4.0],
+            [24.0, b_len, -10.0],
+            [30.0, 0.70 * b_len, -4.0],
+            [22.0, 0.35 * b_len, 2.0],
             bottom,
             antrum_mid,
             pylorus,

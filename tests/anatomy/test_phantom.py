@@ -26,9 +26,8 @@ from sim.errors import OutOfRangeError
 ROOT = Path(__file__).resolve().parents[2]
 #: Issue 12: a water-distended stomach of 0.8–1.5 L.
 VOLUME_RANGE_L = (0.8, 1.5)
-#: Issue 12 asks for ≈ 250–300 mm; along the convex margin from the cardia over the fundus to
-#: the pylorus, a J-shaped lumen of 0.8–1.5 L measures more (the upper bound allows it).
-GREATER_CURVATURE_RANGE_MM = (250.0, 380.0)
+#: Issue 12: ≈ 250–300 mm, along the convex margin from the cardia over the fundus to the pylorus.
+GREATER_CURVATURE_RANGE_MM = (250.0, 300.0)
 #: Share of the mucosa per landmark (of the total area).
 AREA_FRACTION_RANGES = {
     Landmark.CARDIA: (0.02, 0.06),

@@ -51,8 +51,17 @@ def test_gradient_is_the_wall_normal_in_the_band(grid: DistanceGrid) -> None:
     d, _, closest, _ = igl.signed_distance(
         pts, mesh.vertices_m, mesh.faces, igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
     )
-    band = (d < -0.003) & (d > -0.008)
+    band = np.flatnonzero((d < -0.003) & (d > -0.008))
     away = (pts[band] - closest[band]) / d[band, None]  # unit, pointing out of the lumen
+    # Leave out points within 1 mm of the medial axis (the narrow stubs' axes, fold crests),
+    # where the wall's nearest point, hence the normal, is not unique: 1 mm further in, the
+    # depth there grows by less than 1 mm.
+    d_in = igl.signed_distance(
+        pts[band] - 1e-3 * away, mesh.vertices_m, mesh.faces, igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
+    )[0]
+    unique = d_in < d[band] - 0.9e-3
+    assert unique.mean() > 0.95
+    band, away = band[unique], away[unique]
     _, g = grid.lookup(pts[band])
     cos = (g * away).sum(axis=1) / np.linalg.norm(g, axis=1)
     assert np.quantile(cos, 0.05) > 0.95  # within ≈ 18° for 95 % (folds' crests bend it)

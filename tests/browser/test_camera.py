@@ -49,6 +49,14 @@ def page_frame(page: Any) -> tuple[int, np.ndarray]:
     return seq, decode_jpeg(base64.b64decode(src.split(",", 1)[1])).astype(float)
 
 
+def coarse(image: np.ndarray, block: int = 16) -> np.ndarray:
+    """Mean brightness of ``block`` × ``block`` tiles: what moves when the view changes, not
+    the mucosa's fine texture, which the hover's jitter already shifts by a pixel or two."""
+    h, w = (image.shape[0] // block) * block, (image.shape[1] // block) * block
+    gray = image[:h, :w].mean(axis=2)
+    return gray.reshape(h // block, block, w // block, block).mean(axis=(1, 3))
+
+
 def page_fractions(page: Any) -> dict[str, float]:
     """Each landmark's fraction seen, as the checklist shows it."""
     return page.evaluate(
@@ -102,11 +110,11 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
     # At rest (the hover settled), consecutive frames differ little (the hover's jitter).
     h.wait_for(lambda: settled(stack), "the hover to settle", 90.0)
     seq0, rest0 = page_frame(page)
-    jitter = 0.0
+    jitter = 0.0  # mean change of the tiles' brightness between frames at rest
     for _ in range(3):
         seq, _ = page_frame(page)
         h.wait_for(lambda seq=seq: page_frame(page)[0] > seq, "a newer frame", 10.0)
-        jitter = max(jitter, np.abs(page_frame(page)[1] - rest0).mean())
+        jitter = max(jitter, np.abs(coarse(page_frame(page)[1]) - coarse(rest0)).mean())
     before = page_fractions(page)
     assert before["pylorus"] < 0.05, before  # not seen from the hover looking down
 
@@ -119,7 +127,7 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
         90.0,
     )
     _, moved = page_frame(page)
-    assert np.abs(moved - rest0).mean() > 2.0 * jitter + 2.0, jitter
+    assert np.abs(coarse(moved) - coarse(rest0)).mean() > 2.0 * jitter + 2.0, jitter
     after = page_fractions(page)
     assert all(after[k] >= before[k] for k in before)  # coverage only accumulates
     timer = page.locator("#magcap-exam-timer").text_content() or ""

@@ -18,14 +18,15 @@ def test_stomach_scene_carries_the_phantom_and_its_landmarks():
     assert scene.landmarks == ("cardia", "fundus", "body", "angulus", "antrum", "pylorus")
     np.testing.assert_array_equal(scene.face_landmarks, stomach.face_landmarks)
     np.testing.assert_allclose(scene.face_centroids_m, stomach.trimesh().triangles_center)
-    # from the home point, looking around, the body's mucosa is seen and the pylorus is not
+    # from the home point, looking down, sideways and up, the body's mucosa is seen and the
+    # fundus (the dome above the cardia) is not
     cov = Coverage(scene)
     for d in ([0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 0, 1]):
         pose = camera_pose(stomach.home_m, quaternion_z_to(np.array(d, dtype=float)), 0.012)
         cov.add(visible_faces(scene, pose))
     fractions = cov.landmarks()
     assert set(fractions) == set(scene.landmarks)
-    assert fractions["body"] > 0.1 and fractions["pylorus"] < 0.05
+    assert fractions["body"] > 0.1 and fractions["fundus"] < 0.05
     assert 0.0 < cov.total < 0.6
 
 

@@ -50,15 +50,18 @@ def variant_stomach(variant: int, params: Params):
         stomach_anchor_m,
         stomach_sdf,
     )
+    from sim.anatomy.generate import GENERATOR_VERSION
 
     if isinstance(variant, bool) or not isinstance(variant, int) or variant < 0:
         raise OutOfRangeError("variant", variant, "an integer ≥ 0 (0 = the shipped phantom)")
     if variant == 0:
         return default_stomach(), default_stomach_sdf()
-    where = cache_dir() / f"stomach-v{variant}"
+    shape = StomachShape.variant(variant)
+    key = hashlib.sha1(f"{GENERATOR_VERSION} {shape!r}".encode()).hexdigest()[:12]
+    where = cache_dir() / f"stomach-v{variant}-{key}"  # a new construction, a new entry
     name = "stomach"
     if not (where / f"{name}.json").is_file():
-        mesh = generate_stomach(StomachShape.variant(variant), stomach_anchor_m(params))
+        mesh = generate_stomach(shape, stomach_anchor_m(params))
         tmp = where.with_name(f"{where.name}.{os.getpid()}.tmp")
         mesh.save(tmp, name)
         with contextlib.suppress(OSError):  # another process got there first: theirs is equal
