@@ -382,6 +382,22 @@ class Simulation:
         self.estop = False
         self.stop_preset()
         self.controller.reset()
+        return self._route_home("reset")
+
+    def go_home(self) -> GateDecision:
+        """Stop any preset and go home on reset's gated way (:func:`plan_route`), keeping the
+        controller's state: the auto-exam's way out of a pose no tour leaves (a re-plan there
+        found nothing the gate accepts). Returns the decision on the first leg (or the
+        refusal); :attr:`route_done` says when the way has ended."""
+        self.stop_preset()
+        return self._route_home("going home")
+
+    @property
+    def route_done(self) -> bool:
+        """No leg of a way home is left and the last one's predicted way has ended."""
+        return not self._route and self._hold.settled(self._t)
+
+    def _route_home(self, what: str) -> GateDecision:
         here = self.ekf.position_m.copy()
         heading = self.target_heading
         start = self.predictor.predict(self.config.gate, self.servo.q_rad, here, here, heading)
@@ -396,7 +412,7 @@ class Simulation:
                 GateNotice(
                     NoticeKind.ROUTE_ABANDONED,
                     self._t,
-                    "reset: no gated way home, holding where the capsule is "
+                    f"{what}: no gated way home, holding where the capsule is "
                     f"({decisions[0].reason})",
                     self._w,
                 )
@@ -408,7 +424,8 @@ class Simulation:
         return first
 
     def _advance_route(self) -> None:
-        """Reset's next leg once the current one's predicted way has ended (gated again)."""
+        """The way home's next leg once the current one's predicted way has ended (gated
+        again)."""
         if not self._route or not self._hold.settled(self._t):
             return
         p, h = self._route.pop(0)
@@ -418,7 +435,7 @@ class Simulation:
         else:
             self._route = []
             self.notices.append(
-                GateNotice(NoticeKind.ROUTE_ABANDONED, self._t, f"reset: {d.reason}", self._w)
+                GateNotice(NoticeKind.ROUTE_ABANDONED, self._t, f"way home: {d.reason}", self._w)
             )
 
     def _follow_reference(self) -> np.ndarray | None:

@@ -39,8 +39,11 @@ MARGIN = "w_margin"
 ENVELOPE = "body_envelope"
 #: Code of a holding configuration with the wrist near its singularity (q5 near 0 or π).
 WRIST = "wrist_singular"
-#: The plan keeps the wrist-2 angle this far from 0 and π [rad] (see :class:`PoseGate`).
-WRIST_MARGIN_RAD = math.radians(15.0)
+#: The plan keeps the wrist-2 angle this far from 0 and π [rad] (see :class:`PoseGate`). At 15°
+#: the real arm, shaken by the noise (wrist 1 by ±15° where heading is given up), still crossed
+#: the singularity on tours whose predicted way kept clear of it (the realized w fell to 0.95
+#: against 8.9 predicted, threshold 2); at 25° no run of the sweep's failing ones did.
+WRIST_MARGIN_RAD = math.radians(25.0)
 #: A leg out of a start within that margin may come this much nearer the singularity than its
 #: start (|sin q5| of ≈ 5°): a wrist resting at the singularity (an operator's pose looking
 #: sideways) leaves it through configurations that wobble around it, or across it.
@@ -74,6 +77,19 @@ class PoseVerdict:
 def wrist_sine(q_rad: np.ndarray) -> float:
     """|sin q5|: 0 at the wrist singularity (q5 = 0 or π), 1 farthest from it."""
     return abs(math.sin(float(q_rad[4])))
+
+
+def near_wrist_singularity(q_rad: np.ndarray) -> bool:
+    """Within :data:`WRIST_MARGIN_RAD` of the wrist singularity (the plan's wrist rule)."""
+    return wrist_sine(q_rad) < math.sin(WRIST_MARGIN_RAD)
+
+
+def crosses_wrist_singularity(q_a_rad: np.ndarray, q_b_rad: np.ndarray) -> bool:
+    """Whether wrist 2 passes q5 = kπ (the singularity) between two configurations: two
+    samples of a leg on either side of it can each be clear of the rule's margin while the
+    arm's way between them goes through it (measured: the realized w fell to 0.95 against a
+    predicted 8.9 where a tour did, the threshold being 2)."""
+    return math.floor(float(q_a_rad[4]) / math.pi) != math.floor(float(q_b_rad[4]) / math.pi)
 
 
 class PoseGate:
@@ -165,7 +181,10 @@ class PoseGate:
                 return PoseVerdict(False, ENVELOPE, why, q, d.w_predicted, reached, magnet_m)
         # Last, so that a WRIST verdict means every other check passed (a leg that leaves the
         # singularity may then be taken: :meth:`escapes`).
-        if wrist_sine(q) < math.sin(WRIST_MARGIN_RAD):
-            why = f"wrist-2 at {math.degrees(float(q[4])):.0f}°, within 15° of its singularity"
+        if near_wrist_singularity(q):
+            why = (
+                f"wrist-2 at {math.degrees(float(q[4])):.0f}°, within "
+                f"{math.degrees(WRIST_MARGIN_RAD):.0f}° of its singularity"
+            )
             return PoseVerdict(False, WRIST, why, q, d.w_predicted, reached, magnet_m)
         return PoseVerdict(True, GateCode.OK.value, None, q, d.w_predicted, reached, magnet_m)

@@ -40,7 +40,13 @@ from sim.camera import ViewingLimits
 from sim.gate import GateLimits
 from sim.params import Params
 from sim.scenario.exam.cover import CoverTargets, fractions, greedy_cover
-from sim.scenario.exam.gating import PoseGate, PoseVerdict
+from sim.scenario.exam.gating import (
+    WRIST,
+    PoseGate,
+    PoseVerdict,
+    crosses_wrist_singularity,
+    near_wrist_singularity,
+)
 from sim.scenario.exam.lumen import Lumen
 from sim.scenario.exam.tour import ExamTour, FreeSpaceGraph, TourTiming, angle, order_views
 from sim.scenario.exam.views import (
@@ -444,6 +450,8 @@ class ExamPlanner:
                         w_leg = start.w_gate if start.accepted else math.inf
                     if not self.gate.escapes(v, q, ps, hs, q0, w_leg):
                         return v.code
+                if crosses_wrist_singularity(q, v.q_rad) and not near_wrist_singularity(q0):
+                    return WRIST  # between two samples, through q5 = kπ: both may look clear
                 q, w_min = v.q_rad, min(w_min, float(v.w))
             t_prev, p_prev, h_prev = t, np.asarray(p, float), np.asarray(h, float)
         return q, w_min

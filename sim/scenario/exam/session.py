@@ -37,6 +37,9 @@ from sim.scenario.presets import PresetState
 #: Why the session paused a tour by itself (the operator's pauses carry their own words).
 LOCALIZATION_LOST = "localization lost"
 OFF_PATH = "off path"
+GOING_HOME = "going home to plan again"
+#: A capsule this close to home [m] (and heading down) is home: no way home is tried from there.
+HOME_TOLERANCE_M = 0.005
 
 
 #: Time between the samples at which a tour is re-judged before it plays [s].
@@ -53,6 +56,10 @@ class ReplanReason(StrEnum):
     GATE = "gate"
     """The backend's gate refused the tour at its start or paused it at a step (the plan's
     check and the gate's run-time judgement differ: another start, the watchdog)."""
+    HOME = "home"
+    """No tour left the pose where the last one stopped (e.g. the arm's noise carried it to
+    low w near a singularity, where only motions that raise w pass): the capsule went home on
+    reset's gated way, and what is unseen is planned from there."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +116,8 @@ class ExamSession:
         self._next_coverage_s = -math.inf
         self._off_since: float | None = None
         self.paused_why: str | None = None
+        self.homings = 0
+        self._homed = False  # went home since the last plan with views
 
     # -- what the operator does ------------------------------------------------------------
 
@@ -118,6 +127,8 @@ class ExamSession:
         self.plans.clear()
         self.replan_reasons.clear()
         self.replans_unseen = 0
+        self.homings = 0
+        self._homed = False
         self._request(ReplanReason.START)
 
     def pause(self, sim, why: str = "operator") -> None:
@@ -176,6 +187,8 @@ class ExamSession:
             and snap.localization is LocalizationStatus.OK
         ):
             self._request(ReplanReason.OFF_PATH)
+        elif self.phase is ExamPhase.PAUSED and self.paused_why == GOING_HOME and sim.route_done:
+            self._request(ReplanReason.HOME)
         return self.phase
 
     def _gate_stopped(self, sim) -> None:
@@ -228,8 +241,9 @@ class ExamSession:
         if refused:
             self.replans_unseen += 1
         if len(plan.views) == 0 or plan.tour.duration_s < 1.0:
-            self._finish(sim)
+            self._go_home_or_finish(sim)
             return
+        self._homed = False
         self.phase = ExamPhase.TOURING
         self.paused_why = None
         self._off_since = None
@@ -272,6 +286,22 @@ class ExamSession:
     def _request(self, reason: ReplanReason) -> None:
         self.phase = ExamPhase.REPLAN
         self.reason = reason
+
+    def _go_home_or_finish(self, sim) -> None:
+        """Nothing to play from here: go home on the gated way and plan from there, once per
+        plan that played (from home, or when no way home passes, the exam ends)."""
+        snap = sim.snapshot()
+        away = float(np.linalg.norm(snap.capsule_position_estimate_m - sim.home_position_m))
+        if self._homed or away < HOME_TOLERANCE_M or self.goals_met():
+            self._finish(sim)
+            return
+        self._homed = True
+        if not sim.go_home().accepted:
+            self._finish(sim)
+            return
+        self.homings += 1
+        self.phase = ExamPhase.PAUSED
+        self.paused_why = GOING_HOME
 
     def _finish(self, sim) -> None:
         self.phase = ExamPhase.DONE

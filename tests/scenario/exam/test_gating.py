@@ -69,3 +69,19 @@ def test_a_leg_may_leave_a_poor_start_but_not_get_nearer_the_wrist_singularity(
     assert np.sin(np.radians(12.0)) - np.sin(np.radians(1.0)) > WRIST_ESCAPE_SINE
     assert not gate.escapes(verdict(1.0), far, centre, DOWN, far, 30.0)  # toward it
     assert not gate.escapes(verdict(10.0, "joint_limit"), start, centre, DOWN, start, 30.0)
+
+
+def test_crossing_the_wrist_singularity_between_two_samples_is_seen(q_hover) -> None:
+    """Two configurations on either side of q5 = kπ: the way between them passes it."""
+    from sim.scenario.exam.gating import crosses_wrist_singularity
+
+    def wrist(q5_deg: float) -> np.ndarray:
+        q = np.array(q_hover, dtype=float)
+        q[4] = np.radians(q5_deg)
+        return q
+
+    assert crosses_wrist_singularity(wrist(-170.0), wrist(-190.0))
+    assert crosses_wrist_singularity(wrist(10.0), wrist(-10.0))
+    assert crosses_wrist_singularity(wrist(175.0), wrist(185.0))
+    assert not crosses_wrist_singularity(wrist(-100.0), wrist(-160.0))
+    assert not crosses_wrist_singularity(wrist(20.0), wrist(160.0))

@@ -88,3 +88,34 @@ def test_operator_pause_holds_and_resume_replans(params) -> None:
     assert session.coverage.total >= seen
     # the new plan starts where the capsule was, and misses what was already seen
     assert np.linalg.norm(session.plans[-1].tour.positions_m[0] - held) < 0.01
+
+
+def test_nothing_to_play_sends_the_capsule_home_on_the_gated_way_once(params) -> None:
+    """A plan with no views (no tour leaves the pose: low w near a singularity) pauses the
+    exam while the capsule goes home on reset's gated way; from home what is unseen is
+    planned again, and a second empty plan ends the exam (no loop)."""
+    from dataclasses import replace
+
+    from sim.scenario.exam.session import GOING_HOME
+
+    sim, planner = _settled(params)
+    home = sim.home_position_m
+    assert sim.gate_target(home + np.array([0.012, -0.008, 0.0]), DOWN).accepted
+    for _ in range(150):
+        sim.step_control()
+    snap = sim.snapshot()
+    assert np.linalg.norm(snap.capsule_position_estimate_m - home) > 0.008
+    session = ExamSession(planner)
+    session.start()
+    plan = planner.plan(snap.q_rad, snap.capsule_position_estimate_m, DOWN)
+    session.adopt(sim, replace(plan, views=[]))
+    assert session.phase is ExamPhase.PAUSED and session.paused_why == GOING_HOME
+    assert session.homings == 1
+    for _ in range(500):  # ≤ 20 s
+        sim.step_control()
+        if session.tick(sim) is ExamPhase.REPLAN:
+            break
+    assert session.phase is ExamPhase.REPLAN and session.reason is ReplanReason.HOME
+    assert np.linalg.norm(sim.snapshot().capsule_position_estimate_m - home) < 0.004
+    session.adopt(sim, replace(plan, views=[]))
+    assert session.phase is ExamPhase.DONE and session.homings == 1
