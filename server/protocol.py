@@ -825,7 +825,8 @@ class ExamStatus(msgspec.Struct, frozen=True, kw_only=True):
     """Plans made so far (the first, and re-plans after pauses, detours and unseen leftovers)."""
     paused_why: str | None = None
     """Why the exam is paused (``"operator"``, ``"operator took over"``, ``"off path"``,
-    ``"localization lost"``), null otherwise."""
+    ``"localization lost"``, ``"going home to plan again"``: no tour left the pose where the
+    last one stopped, the capsule goes home on reset's gated way), null otherwise."""
     gate_refusals: int = 0
     """Tour samples the gate refused (a refused tour is never played)."""
 

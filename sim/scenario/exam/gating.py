@@ -142,8 +142,9 @@ class PoseGate:
         """Whether a leg sample refused only by the plan's preferences may still be taken, on a
         leg that leaves a poor start (a re-plan after the tour stopped near a singularity): the
         wrist rule, when the sample is no nearer the wrist singularity than the leg's start
-        ``q_leg_rad`` (less :data:`WRIST_ESCAPE_SINE`); w below the plan's margin, when the operator's gate accepts the sample
-        (judged from ``q_rad``) with w no lower than the leg's start ``w_leg``."""
+        ``q_leg_rad`` (less :data:`WRIST_ESCAPE_SINE`); w below the plan's margin, when the
+        operator's gate accepts the sample (judged from ``q_rad``) with w no lower than the
+        leg's start ``w_leg``."""
         if verdict.q_rad is None:
             return False
         if verdict.code == WRIST:
