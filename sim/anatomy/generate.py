@@ -125,8 +125,9 @@ def label_faces(line: Centreline, centroids_m: np.ndarray, spheres, stubs, folds
 
     Cardia: within :data:`CARDIA_RADIUS_M` of the junction, or on the oesophageal stub.
     Pylorus: the canal (u ≥ u_pylorus − :data:`PYLORUS_U`) and the duodenal stub. Fundus: above
-    the horizontal through the cardia (superior, y) on the upper part. Angulus: the lesser-curvature side within
-    :data:`ANGULUS_HALF_WIDTH_U` of the incisura. Body above the angulus' level, antrum below.
+    the horizontal through the cardia (superior, y) on the upper part. Angulus: the
+    lesser-curvature side within :data:`ANGULUS_HALF_WIDTH_U` of the incisura. Body above the
+    angulus' level, antrum below.
     """
     pts = np.ascontiguousarray(centroids_m, dtype=float)
     u, theta, part = fk.coordinates(pts, spheres, stubs, folds)
