@@ -38,7 +38,7 @@ from sim.scenario.presets import PresetState
 LOCALIZATION_LOST = "localization lost"
 OFF_PATH = "off path"
 GOING_HOME = "going home to plan again"
-#: A capsule this close to home [m] (and heading down) is home: no way home is tried from there.
+#: A capsule this close to home [m] is home: no way home is tried from there.
 HOME_TOLERANCE_M = 0.005
 
 
