@@ -15,7 +15,8 @@ is re-judged before it plays: :meth:`ExamSession.check_tour`), ``planner_gate_re
 (candidate poses and leg samples the gate refused while planning, avoided by the plan),
 ``position_error_mm_mean`` (true position to the reference), ``wall_contacts`` (times the
 capsule came within ``CONTACT_GAP_M`` of the wall), ``wall_seconds`` (time in contact),
-``left_lumen`` (the true centre outside the wall at any tick), ``w_below_threshold_s``, the
+``left_lumen`` (the true centre outside the wall at any tick), ``w_below_threshold_s``,
+``homings`` (times no tour left the capsule's pose and it went home to plan again), the
 plan's figures and the run's wall time and real-time factor. ``coverage.png``: coverage against
 time, total and per landmark, each landmark's completion marked.
 """
@@ -205,6 +206,7 @@ class _Recorder:
             "w_threshold": self.w_threshold,
             "w_below_threshold_s": float(np.count_nonzero(w < self.w_threshold) * dt),
             "gate_refusals": session.gate_refusals,
+            "homings": session.homings,
             "planner_gate_refusals": int(sum(gate_codes.values())),
             "refusals_by_code": refusals,
             "position_error_mm_mean": float(np.mean(self.err) * 1e3) if self.err else math.nan,

@@ -52,6 +52,7 @@ RESULT_COLUMNS = (
     "w_min",
     "w_below_threshold_s",
     "gate_refusals",
+    "homings",
     "position_error_mm_mean",
     "wall_contacts",
     "wall_seconds",
@@ -143,6 +144,7 @@ def summary(rows: list[dict], wall_s: float, workers: str) -> dict:
         "runs_below_threshold": sum(r["w_below_threshold_s"] > 0 for r in ok),
         "w_below_threshold_s_total": float(sum(r["w_below_threshold_s"] for r in ok)),
         "gate_refusals": int(sum(r["gate_refusals"] for r in ok)),
+        "runs_went_home": sum(r["homings"] > 0 for r in ok),
         "runs_left_lumen": sum(bool(r["left_lumen"]) for r in ok),
         "wall_contacts": int(sum(r["wall_contacts"] for r in ok)),
         "wall_seconds": float(sum(r["wall_seconds"] for r in ok)),
@@ -176,6 +178,7 @@ def summary_markdown(rows: list[dict], s: dict, variants: int, seeds: int) -> st
         f"| runs with realized w below the threshold | {s['runs_below_threshold']} "
         f"({_f(s['w_below_threshold_s_total'], 2)} s in all) |",
         f"| gate refusals of planned poses | {s['gate_refusals']} |",
+        f"| runs that went home to plan again | {s['runs_went_home']} |",
         f"| runs that left the stomach | {s['runs_left_lumen']} |",
         f"| wall contacts / seconds in contact | {s['wall_contacts']} / "
         f"{_f(s['wall_seconds'], 2)} s |",
