@@ -314,14 +314,34 @@ def test_the_gate_preview_marks_the_buttons_before_a_click(page: Any, stack: Sta
                     raise
         now = stack.probe.state
         assert (now.target_position, now.target_heading) == before
-        allowed = [label for label, code in codes.items() if code in ("ok", "near")]
-        assert allowed, codes
-        h.button(page, allowed[0]).click(force=True)
-        stack.probe.wait_state(
-            lambda st: (st.target_position, st.target_heading) != before,
-            f"the allowed jog {allowed[0]} to move the target",
-            timeout_s=10.0,
-        )
+        # Likewise an allowed one (preferring "ok" to "near", the gate's edge), from a fresh
+        # preview, until one click moves the target.
+        for attempt in range(3):
+            codes = h.wait_for(
+                lambda: (
+                    (c := _preview_codes(page))
+                    and any(code in ("ok", "near") for code in c.values())
+                    and c
+                ),
+                "a button marked allowed",
+                timeout_s=20.0,
+            )
+            allowed = sorted(
+                (label for label, code in codes.items() if code in ("ok", "near")),
+                key=lambda label, codes=codes: codes[label] != "ok",
+            )
+            before = stack.probe.state.target_position, stack.probe.state.target_heading
+            h.button(page, allowed[0]).click(force=True)
+            try:
+                stack.probe.wait_state(
+                    lambda st, before=before: (st.target_position, st.target_heading) != before,
+                    f"the allowed jog {allowed[0]} to move the target",
+                    timeout_s=10.0,
+                )
+                break
+            except AssertionError:
+                if attempt == 2:
+                    raise
     finally:
         set_threshold(page, stack, 2.0)
     go_home(page, stack)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +13,17 @@ from server import protocol as proto
 from tests.server.harness import BackendProcess, Client, free_port, wait_for
 
 pytestmark = pytest.mark.timeout(120)
+
+
+def _all_threads_stopped(pid: int) -> bool:
+    """Every thread of ``pid`` in the stopped state ("T" in /proc/PID/task/TID/stat)."""
+    states = []
+    for stat in Path(f"/proc/{pid}/task").glob("*/stat"):
+        try:
+            states.append(stat.read_text().rsplit(")", 1)[1].split()[0])
+        except (OSError, IndexError):
+            return False
+    return bool(states) and all(state in ("T", "t") for state in states)
 
 
 def test_client_survives_a_backend_kill_and_restart(tmp_path) -> None:
@@ -24,6 +36,9 @@ def test_client_survives_a_backend_kill_and_restart(tmp_path) -> None:
             assert c.cmd("lease", action="take").accepted
             # Freeze the backend, so that a command is in flight when it dies.
             first.proc.send_signal(signal.SIGSTOP)
+            # The stop is asynchronous: wait until every thread of the backend is stopped, or a
+            # busy machine lets it answer the command below first.
+            wait_for(lambda: _all_threads_stopped(first.proc.pid), "the backend to stop", 5.0)
             outcome: dict[str, object] = {}
 
             def wait_for_reply() -> None:
