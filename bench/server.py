@@ -13,6 +13,7 @@ previews on ``magcap/gate/preview`` (their rate over the state window, their com
 from __future__ import annotations
 
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -32,6 +33,9 @@ ROOT = Path(__file__).resolve().parents[1]
 CLIENT = "bench"
 JOGS = 300
 JOG_HZ = 25.0
+PREVIEWED_JOGS = 40
+PREVIEWED_GAP_S = 0.6
+"""Between previewed jogs: the arm arrives (≈ 0.1–0.3 s) and the backend previews from there."""
 STATE_WINDOW_S = 5.0
 FLOOD_HZ = 1500.0
 
@@ -81,6 +85,8 @@ KEYS = {
     "cmd_ack_ms_p99": "the same, 99th percentile [ms]",
     "cmd_ack_rejected_ms_p50": "round trip of a jog refused before the gate (median) [ms]",
     "cmd_acks_measured": "accepted jogs measured",
+    "cmd_ack_previewed_ms_p50": "round trip of an accepted jog the gate preview had judged, as "
+    "a console's click after the arm arrived (median) [ms]",
     "state_hz": "state samples of new content per second at a subscriber, speed 1 [Hz]",
     "state_hz_under_flood": "the same while another process floods bad commands [Hz]",
     "flood_hz": "bad commands per second the flooding process sent",
@@ -140,6 +146,7 @@ def run() -> dict[str, object]:
         preview_sub = session.declare_subscriber(proto.KEY_GATE_PREVIEW, on_preview)
         time.sleep(3.0)  # the capsule lifts off the floor and settles
         phase("jogs", lambda: _jog_round_trips(session, token))
+        phase("previewed jogs", lambda: _previewed_round_trips(session, token))
         previews.clear()
         t_preview0 = time.monotonic()
         phase("state", lambda: {"state_hz": _state_hz(counter, STATE_WINDOW_S)})
@@ -187,6 +194,28 @@ def _jog_round_trips(session: zenoh.Session, token: str) -> dict[str, float]:
         "cmd_ack_rejected_ms_p50": statistics.median(refused),
         "cmd_acks_measured": len(acks),
     }
+
+
+def _previewed_round_trips(session: zenoh.Session, token: str) -> dict[str, float]:
+    """Jogs at the step the preview judges, each once the arm has arrived (the console's case:
+    the operator clicks a button the preview has marked)."""
+    step = 0.0005
+    body = {"client": CLIENT, "seq": 0, "token": token, "frame": "world",
+            "position_step": step, "heading_step": math.radians(5.0)}  # fmt: skip
+    _, reply = _round_trip_ms(session, proto.cmd_key("preview"), json.dumps(body).encode())
+    if not reply.accepted:
+        raise RuntimeError(f"preview request refused: {reply.reason}")
+    acks = []
+    for i in range(PREVIEWED_JOGS):
+        time.sleep(PREVIEWED_GAP_S)
+        body = {"client": CLIENT, "seq": JOGS + i, "token": token, "kind": "position",
+                "frame": "world", "delta": [0.0, 0.0, step if i % 2 else -step]}  # fmt: skip
+        ms, reply = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(body).encode())
+        if reply.accepted:
+            acks.append(ms)
+    if len(acks) < PREVIEWED_JOGS // 2:
+        raise RuntimeError(f"only {len(acks)} of {PREVIEWED_JOGS} previewed jogs were accepted")
+    return {"cmd_ack_previewed_ms_p50": statistics.median(acks)}
 
 
 def _under_flood(port: int, counter: list[int]) -> dict[str, float]:

@@ -22,9 +22,11 @@ is. A finished preset is stopped by the loop one tick after it reports ``done``,
 work again. ``config`` holds the threshold between the backend's floor and the home pose's w with
 a margin. The gate's own decisions (a watchdog violation, a preset paused) become events.
 
-The gate costs one to a few milliseconds; it runs in the Zenoh callback under the simulation lock
-(which commands get before the loop, see :mod:`server.simlock`), so an acknowledgement does not
-wait for the next control tick.
+The gate costs a fraction of a millisecond to a few; it runs in the Zenoh callback under the
+simulation lock (which commands get before the loop, see :mod:`server.simlock`), so an
+acknowledgement does not wait for the next control tick. The gate preview is published every
+``PREVIEW_PERIOD_S`` and at once when the arm is predicted to have arrived at a new target; a
+click on a button it judged is answered from the simulation's memo (:mod:`sim.gate_memo`).
 """
 
 from __future__ import annotations
@@ -129,6 +131,7 @@ class CommandHandler:
         """The latest preview command of the holder (frame and steps the preview evaluates)."""
         self.preview_period_s = PREVIEW_PERIOD_S
         self._preview_due_s = -math.inf
+        self._was_settled = False
         self.publish_preview: Callable[[proto.GatePreview], None] | None = None
         """Where :meth:`before_tick` sends each gate preview (the backend's publisher)."""
 
@@ -521,6 +524,12 @@ class CommandHandler:
         if preset is not None and preset.state is PresetState.DONE:
             sim.stop_preset()
         now = time.monotonic()
+        settled = sim.hold_settled
+        if settled and not self._was_settled:
+            # The arm is predicted to have arrived: preview from there at once (fresh marks on
+            # the buttons, and the next click finds its judgement memoized).
+            self._preview_due_s = -math.inf
+        self._was_settled = settled
         if self.publish_preview is not None and now >= self._preview_due_s:
             self._preview_due_s = now + self.preview_period_s
             if (preview := self.gate_preview()) is not None:

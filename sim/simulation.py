@@ -50,6 +50,7 @@ from sim.gate import (
     w_at,
 )
 from sim.gate_kernel import CompiledPredictor
+from sim.gate_memo import JogMemo
 from sim.magnetics.dipole import aligned_heading
 from sim.magnetics.dipole_fast import dipole_h
 from sim.params import Params, load_params
@@ -186,6 +187,8 @@ class Simulation:
         self._q_hover = hover_configuration(self.arm, self.params)
         # The gate predicts with the controller itself, through the compiled loop.
         self.predictor = Predictor(self.controller, CompiledPredictor(self.arm, self.params))
+        self.jog_memo = JogMemo()
+        """Jog judgements by their inputs: the preview's are reused by the jog that follows."""
         self.watchdog = Watchdog(self.config.gate.violation_delay_s)
         self.notices: list[GateNotice] = []
         """Decisions the gate took by itself since the caller last drained them."""
@@ -280,12 +283,25 @@ class Simulation:
         return self._apply(self.judge_jog(kind, frame, delta))
 
     def judge_jog(self, kind: JogKind, frame: JogFrame, delta: np.ndarray) -> GateDecision:
-        """What :meth:`gate_jog` would answer now, without applying it (the gate preview)."""
-        return judge_jog(
-            self.predictor, self.config.gate, self.gate_basis(), self.target_position_m,
-            self.target_heading, JogKind(kind), JogFrame(frame), np.asarray(delta, dtype=float),
+        """What :meth:`gate_jog` would answer now, without applying it (the gate preview).
+
+        Memoized on all its inputs (:mod:`sim.gate_memo`): a jog the preview judged is
+        answered without predicting again."""
+        basis, delta = self.gate_basis(), np.asarray(delta, dtype=float)
+        settings = (self.config, self.controller.config)
+        key = JogMemo.key(
+            settings, basis, self.target_position_m, self.target_heading, kind, frame, delta,
+            self.gate_violation,
+        )  # fmt: skip
+        if (hit := self.jog_memo.get(key, settings, self._w)) is not None:
+            return hit
+        decision = judge_jog(
+            self.predictor, self.config.gate, basis, self.target_position_m,
+            self.target_heading, JogKind(kind), JogFrame(frame), delta,
             w_now=self._w, violation=self.gate_violation,
         )  # fmt: skip
+        self.jog_memo.put(key, settings, decision)
+        return decision
 
     def gate_target(self, position_m: np.ndarray, heading: np.ndarray) -> GateDecision:
         """Judge a new target pose; apply it when accepted."""
@@ -305,8 +321,9 @@ class Simulation:
 
     def _commit(self, position_m: np.ndarray, heading: np.ndarray, prediction) -> None:
         """Make a judged pose the target, its prediction the basis of the next judgement."""
-        self.target_position_m = np.asarray(position_m, dtype=float)
-        self.target_heading = np.asarray(heading, dtype=float)
+        # Copies: a memoized judgement (sim.gate_memo) must not change with the target.
+        self.target_position_m = np.array(position_m, dtype=float)
+        self.target_heading = np.array(heading, dtype=float)
         self._hold = HoldPlan(prediction, self._t, self.config.controller.period_s)
 
     def _rehold(self) -> None:
@@ -391,6 +408,11 @@ class Simulation:
         refusal); :attr:`route_done` says when the way has ended."""
         self.stop_preset()
         return self._route_home("going home")
+
+    @property
+    def hold_settled(self) -> bool:
+        """Whether the current target's predicted way has ended (the basis stays put)."""
+        return self._hold.settled(self._t)
 
     @property
     def route_done(self) -> bool:

@@ -289,3 +289,41 @@ def test_every_in_range_setting_keeps_the_loop_running(parts, sim, changes) -> N
             sensor=original.sensor, controller=original.controller, field_model=original.field_model
         )
         sim.controller.reconfigure(weights=original.controller.weights)
+
+
+def test_a_preview_follows_the_arrival_and_the_next_click_reuses_it() -> None:
+    sim = Simulation()  # its own: the module's has been pushed around by the tests above
+    for _ in range(50):
+        sim.step_control()
+    clock = Clock()
+    lease = LeaseManager(clock=clock)
+    handler = CommandHandler(
+        sim, SimLock(), lease, DeadMan(clock=clock), ClientRateLimiter(RateLimits(), clock=clock),
+        PresetFactory(sim.params), w_now=lambda: 12.5,
+    )  # fmt: skip
+    lease.token_appeared("op")
+    handler.test_token = lease.take("op").token
+    previews: list[proto.GatePreview] = []
+    handler.publish_preview = previews.append
+    handler.preview_period_s = 1e9  # only the arrival may trigger a preview after the first
+    step = 0.0005
+    body = {"frame": "world", "position_step": step, "heading_step": math.radians(5.0)}
+    assert send(handler, "preview", **body).accepted
+    handler.before_tick()
+    assert len(previews) == 1
+    up = {"kind": "position", "frame": "world", "delta": [0.0, 0.0, step]}
+    assert send(handler, "jog", **up).accepted  # a new target: the arm sets off
+    ticks = 0
+    while not sim.hold_settled:
+        sim.step_control()
+        handler.before_tick()
+        ticks += 1
+        assert ticks < 100, "the predicted way never ended"
+    assert ticks >= 1 and len(previews) == 2  # previewed when it arrived, not a period later
+    assert previews[-1].t >= sim.t_s - sim.config.controller.period_s
+    down = next(b for b in previews[-1].buttons if b.label == "-Z")
+    hits = sim.jog_memo.hits
+    reply = send(handler, "jog", **dict(up, delta=list(down.delta)))
+    assert sim.jog_memo.hits == hits + 1  # the click was judged by the preview
+    assert reply.accepted == down.accepted  # the preview shows the gate's w: way and end
+    assert min(reply.w_predicted, reply.w_along) == down.w_predicted
