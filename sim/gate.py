@@ -437,10 +437,18 @@ def magnet_way_m(pred: PathPrediction) -> np.ndarray:
     distance costs about a millisecond per query, so the way is sampled rather than checked at
     each of its ticks)."""
     path = pred.magnet_path_m
-    n = len(path) - 1
-    ticks = np.linspace(0, n, min(n + 1, MAGNET_WAY_SAMPLES)).round().astype(int)
-    ticks = np.unique(np.append(ticks, int(np.argmin(path[:, 2]))))
-    return path[ticks]
+    return path[way_ticks(len(path) - 1, int(np.argmin(path[:, 2])))]
+
+
+def way_ticks(n: int, lowest: int) -> list[int]:
+    """The sorted ticks of a way of ``n`` ticks that :func:`magnet_way_m` samples: ``min(n + 1,
+    MAGNET_WAY_SAMPLES)`` evenly spaced from 0 to n (as ``np.linspace(0, n, k).round()``: in
+    plain Python, it runs in every judgement) and ``lowest``."""
+    k = min(n + 1, MAGNET_WAY_SAMPLES)
+    step = n / (k - 1) if k > 1 else 0.0
+    ticks = {round(i * step) for i in range(k - 1)}
+    ticks.update((n, lowest))
+    return sorted(ticks)
 
 
 class Predictor:

@@ -275,3 +275,14 @@ def test_the_basis_is_the_real_arm_once_it_has_left_the_prediction() -> None:
     np.testing.assert_array_equal(real.q_rad, sim.servo.q_rad)
     np.testing.assert_array_equal(real.capsule_m, sim.ekf.position_m)
     assert real.w_hold == sim.gate_basis().w_hold == sim.w_hold
+
+
+def test_the_way_sampling_is_numpys_linspace() -> None:
+    from sim.gate import MAGNET_WAY_SAMPLES, way_ticks
+
+    rng = np.random.default_rng(3)
+    for n in [0, 1, 2, 10, 11, 12, 13, 37, 250, *rng.integers(0, 400, 40).tolist()]:
+        lowest = int(rng.integers(0, n + 1))
+        k = min(n + 1, MAGNET_WAY_SAMPLES)
+        ref = np.unique(np.append(np.linspace(0, n, k).round().astype(int), lowest))
+        assert way_ticks(n, lowest) == ref.tolist(), n
