@@ -8,7 +8,8 @@ the controller computes the next joint command from the estimate. The controller
 what a real one would: joint angles, and localized positions through the EKF. With heading
 sensing (a 5-DOF localizer, ``SensorConfig.heading_sensing``) the measured headings go through
 :class:`sim.estimation.heading_filter.HeadingFilter` and the controller closes the heading loop
-on its estimate; without it heading is open loop, as in the paper.
+on its estimate, with the position loop's closed-loop tuning (:mod:`sim.controller.tuning`);
+without it heading is open loop, as in the paper.
 
 Safety handled here (the backend adds leases, floods and the wire): e-stop holds the arm until
 :meth:`reset`; localization loss (no accepted measurement for ``localization_timeout_s``) holds
@@ -27,6 +28,7 @@ import numpy as np
 from sim.arm.model import ArmMagnet
 from sim.arm.servo import JointServo
 from sim.controller.capsule_controller import CapsuleController, ControllerConfig, ControlStep
+from sim.controller.tuning import tuned_for
 from sim.errors import InvalidInputError, OutOfRangeError
 from sim.estimation.ekf import CapsuleEKF, EKFConfig
 from sim.estimation.estimator_model import ModelAcceleration
@@ -177,6 +179,9 @@ class Simulation:
         )
         if gate.workspace is None:
             self.config = replace(self.config, gate=replace(gate, workspace=self.setup.workspace))
+        if self.config.sensor.heading_sensing:  # the position loop's closed-loop profile
+            ctl = tuned_for(self.config.controller, heading_sensing=True)
+            self.config = replace(self.config, controller=ctl)
         self.plant = CapsulePlant(
             self.params, make_field(self.config.field_model, self.params), walls=self.setup.walls
         )
@@ -511,6 +516,9 @@ class Simulation:
             if sensor.heading_sensing and not self.config.sensor.heading_sensing:
                 # Switched on: start from the modelled heading, now (eq. 7).
                 self.heading_filter.reset(self._model_heading(), t_s=self._t)
+            if sensor.heading_sensing != self.config.sensor.heading_sensing:
+                # The position loop's tuning follows the localizer (sim.controller.tuning).
+                controller = tuned_for(controller or self.config.controller, sensor.heading_sensing)
         if controller is not None:
             new = replace(new, controller=controller)
             self.controller.config = controller

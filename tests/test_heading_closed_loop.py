@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from sim.controller.tuning import tuned_for
 from sim.estimation.localization import SensorConfig
 from sim.experiments.log import run_metrics
 from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
@@ -86,9 +87,11 @@ def singular_runs(params, arm) -> dict[bool, dict]:
     )
     out = {}
     weights = (1.0, 1.0, 1.0, SINGULAR_W3, 1.0, 1.0)
-    for sensing in (False, True):
-        settings = replace(base, heading_sensing=sensing)
+    for sensing in (False, True, "open loop, closed-loop tuning"):
+        settings = replace(base, heading_sensing=sensing is True)
         sim = simulation_for(settings, params, arm)
+        if isinstance(sensing, str):  # what the heading loop alone changes
+            sim.reconfigure(controller=tuned_for(sim.config.controller, heading_sensing=True))
         maneuver = make_maneuver(ManeuverName.SINGULAR_LEVITATE, sim.arm, sim.params, w3=20.0)
         log, wall = run_maneuver(sim, maneuver, settings, weights=weights)
         out[sensing] = run_metrics(log, wall)
@@ -97,15 +100,20 @@ def singular_runs(params, arm) -> dict[bool, dict]:
 
 def test_singular_preset_still_gives_up_heading_and_keeps_force(singular_runs) -> None:
     open_loop, closed = singular_runs[False], singular_runs[True]
+    same_tuning = singular_runs["open loop, closed-loop tuning"]
     print(
-        f"heading given up: open {open_loop['heading_sacrificed_fraction']:.2f}, closed "
+        f"heading given up: open {open_loop['heading_sacrificed_fraction']:.2f} (with the "
+        f"closed loop's tuning {same_tuning['heading_sacrificed_fraction']:.2f}), closed "
         f"{closed['heading_sacrificed_fraction']:.2f}; max position error "
         f"{open_loop['position_error_mm_max']:.2f} / {closed['position_error_mm_max']:.2f} mm"
     )
-    # Heading is given up as often as in the paper's open loop, and force (position) is kept.
+    # Heading is given up near the singularity, as often as the open loop does with the same
+    # position tuning (the quieter tuning shakes the arm less, so both give up less than the
+    # paper's gains do), and force (position) is kept.
     assert closed["heading_sacrificed_fraction"] > 0.3
     assert (
-        abs(closed["heading_sacrificed_fraction"] - open_loop["heading_sacrificed_fraction"]) < 0.1
+        abs(closed["heading_sacrificed_fraction"] - same_tuning["heading_sacrificed_fraction"])
+        < 0.1
     )
     assert closed["position_error_mm_max"] < 1.5  # the paper's bound
     # The weighted joint is still truncated at r / w3 (Fig. 14).

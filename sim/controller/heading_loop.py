@@ -30,8 +30,12 @@ therefore k_P = 0 and a slow integral (k_I = 1/s, the error clipped to 1°: it l
 up to 1°/s): the loop removes the slowly varying mismatch between the modelled and the true field
 direction and leaves the rocking alone. (Also tried: a larger clip, 2–4°, learns faster but lets
 the rocking and the raster's corners wind the integral up; freezing the integral while the field
-lags its aim helped at 8 mm/s and hurt at 4 mm/s.) The measured effect is in the experiments'
-metrics (``python -m sim.experiments all --heading-sensing``).
+lags its aim helped at 8 mm/s and hurt at 4 mm/s.) Most of the rocking
+was the position loop's: localization noise through Kp and Kd shakes the magnet; with heading
+sensing the simulation therefore runs the quieter position tuning of
+:mod:`sim.controller.tuning` (and λ = 0.1), which brought the RCM's mean error from ≈ 4.8° to
+≈ 1.1°. The measured effect is in the experiments' metrics (``python -m sim.experiments all
+--heading-sensing``).
 """
 
 from __future__ import annotations
