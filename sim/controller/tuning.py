@@ -11,8 +11,10 @@ weak. Halving what the noise excites (Kp 0.02 → 0.015 N/m, Kd 0.01 → 0.005 N
 wrist quiet enough to lower λ to 0.1 and let the heading loop aim. Measured (``python -m
 sim.experiments all --heading-sensing``, distorted field, σ 0.5 mm, σ 1°, 90 Hz; the figures are
 in its ``summary.md``): RCM heading 4.8° → ≈ 1.1°, raster (2–8 mm/s) ≈ 5.5° → ≈ 0.5°, with the
-wrist slower than open loop; the cost is the raster's corners at 8 mm/s, where the lower Kd lets
-the capsule overshoot (mean position error ≈ 1.0 mm against 0.7 open loop).
+wrist slower than open loop there; the costs are the raster's corners at 8 mm/s, where the lower
+Kd lets the capsule overshoot (mean position error ≈ 1.0 mm against 0.7 open loop), and a faster
+wrist on the U-shape (≈ 28°/s RMS against 17), whose heading the loop now holds (1.9° against
+3.7). Gains that keep the 8 mm/s corners (Kp 0.02, Kd 0.0075) leave the RCM at ≈ 2.2°.
 
 :func:`tuned_for` swaps a field only while it holds the other profile's value: a setting a
 user chose (``config`` or the command line) is kept across a switch of the localizer.
