@@ -219,14 +219,19 @@ class Console:
         now = time.monotonic()
         with self._holds_lock:
             hold = self._holds.get(tab_id)
-            if hold is None or hold.button != button or hold.step != step or hold.frame != frame:
+            first = (
+                hold is None or hold.button != button or hold.step != step or hold.frame != frame
+            )
+            if first:
                 hold = self._holds[tab_id] = jog.ActiveHold(button, step, frame, now)
             hold.last_tick = now
             due = hold.due(now)
             if due:
                 hold.last_sent = now
         if due:  # the first refresh at once; the UI loop paces the next ones
-            self._send_held(tab_id, hold)
+            # The one that starts the hold never expires: the click ending this press is
+            # swallowed, so without it the press would move nothing, silently.
+            self._send_held(tab_id, hold, first=first)
 
     def end_hold(self, tab_id: str, button: jog.JogButton) -> None:
         # Nothing to send: the backend's dead-man stops the motion within HOLD_TIMEOUT_S.
@@ -234,7 +239,7 @@ class Console:
             if (hold := self._holds.get(tab_id)) is not None and hold.button == button:
                 del self._holds[tab_id]
 
-    def _send_held(self, tab_id: str, hold: jog.ActiveHold) -> None:
+    def _send_held(self, tab_id: str, hold: jog.ActiveHold, *, first: bool = False) -> None:
         state = self.bus.state
         rate = None if state is None else state.control_rate_hz
         if not rate:
@@ -249,7 +254,8 @@ class Console:
             hold=True,
         )
         # A refresh that waited past the dead-man's timeout is useless: the bus drops it.
-        self._send(tab_id, cmd, f"jog {hold.button.label} (held)", expires_s=proto.HOLD_TIMEOUT_S)
+        expires_s = None if first else proto.HOLD_TIMEOUT_S
+        self._send(tab_id, cmd, f"jog {hold.button.label} (held)", expires_s=expires_s)
 
     def _refresh_holds(self, now: float) -> None:
         with self._holds_lock:

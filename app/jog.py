@@ -2,9 +2,19 @@
 
 A click jogs once by the chosen step. Holding a button moves continuously: viser's
 ``GuiButtonHandle.on_hold`` fires at pointer-down and then every :data:`HOLD_TICK_S` while the
-button stays pressed. From the third tick on (so that a plain click never starts a hold) the
-console sends a *held* jog (``hold=true``), which the backend repeats at each control step
-until its refreshes stop (the backend's dead-man, ``HOLD_TIMEOUT_S`` = 0.25 s).
+button stays pressed. From the third tick on (so that a plain click never starts a hold), once
+the ticks as the console receives them span :data:`HOLD_MIN_SPAN_S` (a busy browser or socket
+delivers a short press's ticks in a burst, which is no hold), the console sends a *held* jog
+(``hold=true``), which the backend repeats at each control step until its refreshes stop (the
+backend's dead-man, ``HOLD_TIMEOUT_S`` = 0.25 s). The held jog that starts a hold never expires
+in the sender's queue (later refreshes do): the click ending the press is swallowed, so without
+it the press would move nothing.
+
+Known limit, in viser's browser client: every panel input goes through one 50 ms throttled
+sender with a single slot, so a message queued behind another in the same window is replaced
+by the next one. A fast double click (hold tick, click, hold tick, click) reaches the console as
+one click; the console cannot see the one lost (measured: 16 of 16 machine double clicks, none
+of 16 at a human's pace on an idle machine, 3 of 20 with two CPU burners).
 
 The console, not the browser, paces the refreshes (every ``HOLD_REFRESH_S``): a busy browser
 (software rendering) delivers its ticks late and irregularly, which would starve the dead-man.
@@ -33,6 +43,9 @@ HOLD_START_TICKS = 3
 """A press becomes a hold at its third tick (held ≥ 2 ticks ≈ 200 ms); a click is shorter."""
 HOLD_GAP_S = 0.6
 """Ticks further apart than this belong to different presses [s] (generous: see above)."""
+HOLD_MIN_SPAN_S = 0.75 * (HOLD_START_TICKS - 1) * HOLD_TICK_S
+"""A press becomes a hold only once its ticks, as the console receives them, span this long
+[s]: a busy browser or socket delivers a short press's ticks in a burst, which is no hold."""
 HOLD_GRACE_S = 0.45
 """A hold ends this long after the browser's latest tick [s], if no release came first."""
 HOLD_STEPS_PER_S = 2.0
@@ -127,20 +140,27 @@ class HoldTracker:
 
     def __init__(self) -> None:
         self._ticks = 0
+        self._first_tick = -math.inf
         self._last_tick = -math.inf
 
     def tick(self, now: float) -> bool:
         """A hold tick at ``now`` [s] (monotonic); True when a held jog should be sent."""
         if now - self._last_tick > HOLD_GAP_S:
             self._ticks = 0  # a new press
+            self._first_tick = now
         self._ticks += 1
         self._last_tick = now
-        return self._ticks >= HOLD_START_TICKS
+        return self._held()
+
+    def _held(self) -> bool:
+        span = self._last_tick - self._first_tick
+        return self._ticks >= HOLD_START_TICKS and span >= HOLD_MIN_SPAN_S
 
     def click(self, now: float) -> bool:
         """The button's click at ``now``; True when it is a plain click (jog one step)."""
-        was_hold = self._ticks >= HOLD_START_TICKS and now - self._last_tick <= HOLD_GAP_S
+        was_hold = self._held() and now - self._last_tick <= HOLD_GAP_S
         self._ticks = 0
+        self._last_tick = -math.inf  # the click ends the press: the next tick starts a new one
         return not was_hold
 
 

@@ -31,7 +31,8 @@ JOG_SAMPLES = 15
 RATE_WINDOW_S = 5.0
 
 # Clicks the button labelled `label`; resolves with the ms until the applied-state line shows a
-# target other than the one before the click, or with null and what the page showed after 5 s.
+# target other than the one before the click, or with null and what the page showed after 5 s
+# (and `lateMs`, when the target came within 15 s more: a late click, not a lost one).
 _JOG_JS = """
 async (label) => {
   const line = () => document.getElementById('magcap-applied')?.textContent ?? '';
@@ -48,9 +49,15 @@ async (label) => {
     const observer = new MutationObserver(done);
     observer.observe(document.body, {subtree: true, childList: true, characterData: true});
     setTimeout(() => {
+      // A miss; keep watching 15 s more to tell a late target from one that never comes.
       observer.disconnect();
-      resolve({ms: null, why: 'no change in 5 s', disabled: button.disabled,
-               lineMoved: line() !== seqBefore, before, after: target()});
+      const miss = {ms: null, why: 'no change in 5 s', disabled: button.disabled,
+                    lineMoved: line() !== seqBefore, before, after: target(), lateMs: null};
+      const late = new MutationObserver(() => {
+        if (target() !== before) { late.disconnect(); miss.lateMs = performance.now() - t0; }
+      });
+      late.observe(document.body, {subtree: true, childList: true, characterData: true});
+      setTimeout(() => { late.disconnect(); resolve(miss); }, 15000);
     }, 5000);
     button.click();
   });
@@ -142,7 +149,13 @@ def _measure(h: Any, browser: Any, stack: Any) -> dict[str, Any]:
             # Where did it stop: the backend's target (probe) says whether the jog got there.
             moved = stack.probe.state.target_position != target_before
             misses.append(
-                f"{label}: {result.get('why')} (button disabled: {result.get('disabled')}, "
+                f"{label}: {result.get('why')}, "
+                + (
+                    f"late: shown after {result['lateMs']:.0f} ms"
+                    if result.get("lateMs") is not None
+                    else "lost: not shown within 20 s"
+                )
+                + f" (button disabled: {result.get('disabled')}, "
                 f"page state moving: {result.get('lineMoved')}, backend target changed: "
                 f"{moved}, lease: {stack.probe.state.lease == tab_id})"
             )

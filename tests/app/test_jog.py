@@ -68,3 +68,20 @@ def test_a_lost_release_does_not_leak_into_the_next_press() -> None:
     # No click came (released outside the page); a new press a second later is a new press.
     assert not tracker.tick(1.5)
     assert tracker.click(1.55)
+
+
+def test_ticks_delivered_in_a_burst_are_no_hold() -> None:
+    # A busy browser or socket delivers a short press's ticks together: still a click.
+    tracker = jog.HoldTracker()
+    assert not any(tracker.tick(1.0 + 0.001 * k) for k in range(jog.HOLD_START_TICKS))
+    assert tracker.click(1.1)
+
+
+def test_a_press_right_after_a_click_counts_its_own_ticks() -> None:
+    tracker = jog.HoldTracker()
+    assert not tracker.tick(0.0)
+    assert not tracker.tick(0.1)
+    assert tracker.click(0.15)
+    # The next press, 0.1 s later, delivered in a burst: no hold either.
+    assert not any(tracker.tick(0.25 + 0.001 * k) for k in range(jog.HOLD_START_TICKS))
+    assert tracker.click(0.3)
