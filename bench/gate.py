@@ -3,7 +3,9 @@
 - ``gate_predict_us_p50``: one full prediction (the compiled controller loop: kinematics,
   Jacobians, the step, w) of a 1 mm position jog from the hover [µs];
 - ``gate_judge_us_p50``: the whole gate decision on that jog (checks, prediction, rule) [µs];
-- ``gate_preview_ms``: the 12 jog buttons previewed, as the backend does at 4 Hz [ms, median];
+  ``gate_judge_memo_us_p50`` the same jog again with nothing changed (:mod:`sim.gate_memo`);
+- ``gate_preview_ms``: the 12 jog buttons previewed after a change, each predicted (memo off) [ms,
+  median];
 - ``gate_sequences``, ``gate_motions``, ``gate_accepted``: the soak's size: random sequences of
   jogs and targets (both kinds, both frames, sizes up to the maximum, random pauses) at
   thresholds of 0.7, 0.8 and 0.9 × the hover's predicted w, on the dipole and the distorted
@@ -35,13 +37,15 @@ from server.preset_factory import PresetFactory
 from server.ratelimit import ClientRateLimiter
 from server.simlock import SimLock
 from sim.gate import GateLimits, JogFrame, JogKind
+from sim.gate_memo import JogMemo
 from sim.plant.fields import FieldModel
 from sim.simulation import Simulation, SimulationConfig
 
 KEYS = {
     "gate_predict_us_p50": "one holding prediction of a 1 mm jog (compiled controller loop) [µs]",
     "gate_judge_us_p50": "the whole gate decision on that jog (checks, prediction, rule) [µs]",
-    "gate_preview_ms": "the 12 jog buttons previewed, as the backend does at 4 Hz [ms, median]",
+    "gate_judge_memo_us_p50": "the same jog judged again, unchanged: the memo's answer [µs]",
+    "gate_preview_ms": "the 12 jog buttons previewed after a change (each predicted) [ms, median]",
     "gate_sequences": "soak: random jog and target sequences run",
     "gate_motions": "soak: motions asked",
     "gate_accepted": "soak: motions the gate accepted",
@@ -121,11 +125,10 @@ def run() -> dict[str, float]:
         batch=20,
         batches=30,
     )
-    judge_us = median_us(
-        lambda: sim.judge_jog(JogKind.POSITION, JogFrame.WORLD, np.array([0.001, 0.0, 0.0])),
-        batch=20,
-        batches=30,
-    )
+    jog = (JogKind.POSITION, JogFrame.WORLD, np.array([0.001, 0.0, 0.0]))
+    memo_us = median_us(lambda: sim.judge_jog(*jog), batch=20, batches=30)  # the same jog: hits
+    memo, sim.jog_memo = sim.jog_memo, JogMemo(entries=0)  # every judgement predicts
+    judge_us = median_us(lambda: sim.judge_jog(*jog), batch=20, batches=30)
     handler = CommandHandler(
         sim, SimLock(), LeaseManager(), DeadMan(), ClientRateLimiter(), PresetFactory(sim.params)
     )
@@ -134,6 +137,7 @@ def run() -> dict[str, float]:
         start = time.perf_counter()
         handler.gate_preview()
         preview_ms.append((time.perf_counter() - start) * 1e3)
+    sim.jog_memo = memo
 
     rng = np.random.default_rng(2026)
     totals = {"motions": 0, "accepted": 0, "violations": 0, "ticks": 0, "ticks_below": 0}
@@ -151,6 +155,7 @@ def run() -> dict[str, float]:
     return {
         "gate_predict_us_p50": predict_us,
         "gate_judge_us_p50": judge_us,
+        "gate_judge_memo_us_p50": memo_us,
         "gate_preview_ms": statistics.median(preview_ms),
         "gate_sequences": SEQUENCES,
         "gate_motions": totals["motions"],

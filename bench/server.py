@@ -91,7 +91,8 @@ KEYS = {
     "state_hz_under_flood": "the same while another process floods bad commands [Hz]",
     "flood_hz": "bad commands per second the flooding process sent",
     "gate_preview_hz": "gate previews per second at a subscriber (magcap/gate/preview) [Hz]",
-    "gate_preview_backend_ms_p50": "a preview's compute time in the backend (median) [ms]",
+    "gate_preview_backend_ms_p50": "a preview's compute time in the backend, memo hits of an "
+    "unchanged basis included (median) [ms]",
 }
 
 
