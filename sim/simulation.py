@@ -422,7 +422,7 @@ class Simulation:
     @property
     def route_done(self) -> bool:
         """No leg of a way home is left and the last one's predicted way has ended."""
-        return not self._route and self._hold.settled(self._t)
+        return not self._route and self.hold_settled
 
     def _route_home(self, what: str) -> GateDecision:
         here = self.ekf.position_m.copy()
@@ -453,7 +453,7 @@ class Simulation:
     def _advance_route(self) -> None:
         """The way home's next leg once the current one's predicted way has ended (gated
         again)."""
-        if not self._route or not self._hold.settled(self._t):
+        if not self._route or not self.hold_settled:
             return
         p, h = self._route.pop(0)
         d = judge_target(self.predictor, self.config.gate, self.gate_basis(), p, h)
