@@ -175,11 +175,16 @@ def run() -> dict[str, object]:
     return out
 
 
+def _jog_body(token: str, seq: int, dz_m: float) -> dict[str, object]:
+    """The holder's world-frame position jog of ``dz_m`` along z."""
+    return {"client": CLIENT, "seq": seq, "token": token, "kind": "position", "frame": "world",
+            "delta": [0.0, 0.0, dz_m]}  # fmt: skip
+
+
 def _jog_round_trips(session: zenoh.Session, token: str) -> dict[str, float]:
     acks, refused = [], []
     for i in range(JOGS):
-        body = {"client": CLIENT, "seq": i, "token": token, "kind": "position", "frame": "world",
-                "delta": [0.0, 0.0, 0.0005 if i % 2 else -0.0005]}  # fmt: skip
+        body = _jog_body(token, i, 0.0005 if i % 2 else -0.0005)
         ms, reply = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(body).encode())
         if reply.accepted:
             acks.append(ms)
@@ -209,8 +214,7 @@ def _previewed_round_trips(session: zenoh.Session, token: str) -> dict[str, floa
     acks = []
     for i in range(PREVIEWED_JOGS):
         time.sleep(PREVIEWED_GAP_S)
-        body = {"client": CLIENT, "seq": JOGS + i, "token": token, "kind": "position",
-                "frame": "world", "delta": [0.0, 0.0, step if i % 2 else -step]}  # fmt: skip
+        body = _jog_body(token, JOGS + i, step if i % 2 else -step)
         ms, reply = _round_trip_ms(session, proto.cmd_key("jog"), json.dumps(body).encode())
         if reply.accepted:
             acks.append(ms)

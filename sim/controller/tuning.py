@@ -22,7 +22,7 @@ user chose (``config`` or the command line) is kept across a switch of the local
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 from sim.controller.capsule_controller import ControllerConfig
 
@@ -48,8 +48,8 @@ def tuned_for(config: ControllerConfig, heading_sensing: bool) -> ControllerConf
     fields that hold neither profile's value are the user's and stay."""
     new, old = (CLOSED_LOOP, OPEN_LOOP) if heading_sensing else (OPEN_LOOP, CLOSED_LOOP)
     changes = {
-        name: getattr(new, name)
-        for name in ("kp_n_m", "kd_n_s_m", "heading_damping")
-        if getattr(config, name) == getattr(old, name)
+        f.name: getattr(new, f.name)
+        for f in fields(PositionTuning)
+        if getattr(config, f.name) == getattr(old, f.name)
     }
     return replace(config, **changes) if changes else config
