@@ -419,10 +419,13 @@ class CommandHandler:
             controller["weights"] = tuple(float(x) for x in cmd.weights)
         if cmd.r is not None:
             controller["r_rad_s"] = float(cmd.r)
+        ctl = cfg.controller
         if cmd.heading_damping is not None:
-            controller["heading_damping"] = float(cmd.heading_damping)
+            ctl = ctl.with_heading_damping(float(cmd.heading_damping))
         if controller:
-            changes["controller"] = replace(cfg.controller, **controller)
+            ctl = replace(ctl, **controller)
+        if ctl is not cfg.controller:
+            changes["controller"] = ctl
         if cmd.field_model is not None:
             changes["field_model"] = FieldModel(cmd.field_model.value)
         return changes

@@ -120,3 +120,35 @@ def test_singular_preset_still_gives_up_heading_and_keeps_force(singular_runs) -
     assert (
         math.degrees(closed["joint_speed_max_rad_s"][3]) < math.degrees(PAPER_R_RAD_S) / 20.0 + 0.1
     )
+
+
+@pytest.mark.parametrize(
+    ("name", "kwargs"),
+    [(ManeuverName.RASTER, {"speed_m_s": 0.008}), (ManeuverName.USHAPE, {})],
+    ids=["raster-8mm_s", "ushape"],
+)
+def test_closed_loop_keeps_the_open_loops_position_and_wrist(params, arm, name, kwargs) -> None:
+    """The issue's goals on the two runs the first closed-loop tuning missed (seed 0, distorted
+    field, σ 0.5 mm, σ 1°): the raster's corners at 8 mm/s and the U-shape's wrist."""
+    runs = {}
+    for sensing in (False, True):
+        settings = RunSettings(heading_sensing=sensing)
+        sim = simulation_for(settings, params, arm)
+        log, wall = run_maneuver(sim, make_maneuver(name, sim.arm, sim.params, **kwargs), settings)
+        runs[sensing] = run_metrics(log, wall)
+    open_loop, closed = runs[False], runs[True]
+
+    def wrist(m: dict) -> float:
+        return math.degrees(max(m["joint_speed_rms_rad_s"][3:]))
+
+    print(
+        f"{name}: position {open_loop['position_error_mm_mean']:.3f} / "
+        f"{closed['position_error_mm_mean']:.3f} mm, heading "
+        f"{open_loop['heading_error_deg_mean']:.2f} / {closed['heading_error_deg_mean']:.2f}°, "
+        f"wrist {wrist(open_loop):.1f} / {wrist(closed):.1f} °/s (open / closed)"
+    )
+    assert closed["position_error_mm_mean"] <= 1.1 * open_loop["position_error_mm_mean"]
+    assert wrist(closed) <= wrist(open_loop)
+    assert closed["heading_error_deg_mean"] < 0.7 * open_loop["heading_error_deg_mean"]
+    if name == ManeuverName.RASTER:
+        assert closed["heading_error_deg_mean"] <= 1.5

@@ -36,6 +36,7 @@ from sim.controller.lsq import (
     solve_step,
     solve_step_unchecked,
 )
+from sim.controller.transients import ReferenceTransients
 from sim.errors import OutOfRangeError, ShapeError
 from sim.params import Params
 
@@ -92,6 +93,12 @@ class ControllerConfig:
             (measured on the hover and the experiments).
         heading_loop: Gains of the closed-loop heading law (used only when the step is given a
             heading estimate; :mod:`sim.controller.heading_loop`).
+        kd_transient_n_s_m: Kd for a while after the reference's velocity steps (a path's
+            corner, a preset's start or end) [N·s/m]; None = ``kd_n_s_m`` throughout (the
+            paper). :mod:`sim.controller.transients` says when.
+        heading_damping_moving: λ while the heading target turns, in closed-loop heading only
+            (the open-loop step keeps no state: the gate iterates it); None = ``heading_damping``
+            throughout. :mod:`sim.controller.transients` says when.
     """
 
     control_rate_hz: float = 25.0
@@ -109,6 +116,8 @@ class ControllerConfig:
     joint_margin_rad: float = 0.02
     heading_damping: float = 0.3
     heading_loop: HeadingLoopGains = field(default_factory=HeadingLoopGains)
+    kd_transient_n_s_m: float | None = None
+    heading_damping_moving: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("control_rate_hz", "r_rad_s", "max_force_change_n", "max_heading_step_rad"):
@@ -125,8 +134,12 @@ class ControllerConfig:
             "integral_limit_n",
             "joint_margin_rad",
             "heading_damping",
+            "kd_transient_n_s_m",
+            "heading_damping_moving",
         ):
             value = getattr(self, name)
+            if value is None and name in ("kd_transient_n_s_m", "heading_damping_moving"):
+                continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise OutOfRangeError(name, value, "a non-negative finite number")
         w = np.asarray(self.weights, dtype=float)
@@ -138,6 +151,11 @@ class ControllerConfig:
     @property
     def period_s(self) -> float:
         return 1.0 / self.control_rate_hz
+
+    def with_heading_damping(self, damping: float) -> ControllerConfig:
+        """This config with λ = ``damping`` throughout, while the heading target turns too: a
+        λ chosen for a run or by an operator is the one the step uses."""
+        return replace(self, heading_damping=damping, heading_damping_moving=damping)
 
     @property
     def r_step_rad(self) -> float:
@@ -246,6 +264,7 @@ class CapsuleController:
         self._integral_n = np.zeros(3)
         self._v_filtered = np.zeros(3)
         self._heading_loop = HeadingLoop(self.config.heading_loop)
+        self._transients = ReferenceTransients()
         self._heading_given_up = False
         self._f_w = params.capsule.apparent_weight_vector_n
         self._derive_from_config()
@@ -282,6 +301,7 @@ class CapsuleController:
         self._integral_n = np.zeros(3)
         self._v_filtered = np.zeros(3)
         self._heading_loop.reset()
+        self._transients.reset()
         self._heading_given_up = False
 
     @property
@@ -301,9 +321,14 @@ class CapsuleController:
 
         The D term acts on the velocity error against the reference's velocity when a moving
         reference gives one (a preset): without it, Kd·v alone would hold a moving capsule
-        back by Kd·v / Kp (4 mm at 8 mm/s with the default gains).
+        back by Kd·v / Kp (4 mm at 8 mm/s with the default gains). Its gain is
+        ``kd_transient_n_s_m`` for a while after that velocity steps, when one is set. Call it
+        once per tick: it advances that timer.
         """
         cfg = self.config
+        kd = cfg.kd_n_s_m
+        if self._transients.velocity_step(v_target_m_s, cfg.period_s):
+            kd = kd if cfg.kd_transient_n_s_m is None else cfg.kd_transient_n_s_m
         err = p_target_m - p_est_m
         if integrate and cfg.ki_n_m_s > 0:
             self._integral_n = self._integral_n + cfg.ki_n_m_s * err * cfg.period_s
@@ -318,8 +343,8 @@ class CapsuleController:
             self._v_filtered = np.asarray(v_est_m_s, dtype=float)
         e_norm = _norm(err)
         e_p = err * (cfg.max_error_m / e_norm) if e_norm > cfg.max_error_m else err
-        f = cfg.kp_n_m * e_p + self._integral_n - cfg.kd_n_s_m * self._v_filtered
-        f = f if v_target_m_s is None else f + cfg.kd_n_s_m * v_target_m_s
+        f = cfg.kp_n_m * e_p + self._integral_n - kd * self._v_filtered
+        f = f if v_target_m_s is None else f + kd * v_target_m_s
         f_norm = _norm(f)
         return f * (cfg.max_force_n / f_norm) if f_norm > cfg.max_force_n else f
 
@@ -368,7 +393,8 @@ class CapsuleController:
         the caps on δf_d and δh_d, joint locking, speed limits). Open loop (no
         ``heading_estimate``) it reads and writes no state but the settings, so the gate
         iterates it to predict where the controller goes (:mod:`sim.gate`); closed loop it
-        advances the heading law's integral (when ``integrate``)."""
+        advances the heading law's integral (when ``integrate``) and the heading target's
+        motion timer (``heading_damping_moving``)."""
         cfg = self.config
         f_model = jac.f_m_n + self._f_w
         h_model = jac.h_hat
@@ -378,6 +404,7 @@ class CapsuleController:
         if df_norm > cfg.max_force_change_n:
             delta_f *= cfg.max_force_change_n / df_norm
         h_ref, heading_error = h_target, None
+        damping = cfg.heading_damping
         if heading_estimate is not None:
             if np.shape(heading_estimate) != (3,):
                 raise ShapeError("heading_estimate", heading_estimate, "a unit 3-vector")
@@ -387,9 +414,12 @@ class CapsuleController:
                 cfg.period_s,
                 integrate and not self._heading_given_up,
             )
+            moving = self._transients.heading_moving(h_target, cfg.period_s)
+            if moving and cfg.heading_damping_moving is not None:
+                damping = cfg.heading_damping_moving
         delta_h = heading_step(h_model, h_ref, cfg.max_heading_step_rad)
         dq, sol = constrained_joint_step(
-            jac, delta_f, delta_h, self._w_inv, cfg.r_step_rad, damping=cfg.heading_damping
+            jac, delta_f, delta_h, self._w_inv, cfg.r_step_rad, damping=damping
         )
         # w is defined on the unweighted B; with W = I the solver's SVD of B already gives it.
         w = (
@@ -397,7 +427,7 @@ class CapsuleController:
             if self._unweighted
             else singularity_metric(jac.j_fa_nondim[:3])
         )
-        dq, limited = self._limit(q_rad, dq, jac, delta_f, delta_h)
+        dq, limited = self._limit(q_rad, dq, jac, delta_f, delta_h, damping)
         heading_residual = _norm(jac.j_fa[3:] @ dq - delta_h)
         sacrificed = sol.status in (StepStatus.INFEASIBLE_BALL, StepStatus.RANK_DEFICIENT) or (
             sol.heading_sacrificed and heading_residual > HEADING_GIVEN_UP_RAD
@@ -425,6 +455,7 @@ class CapsuleController:
         jac: SystemJacobians,
         delta_f: np.ndarray,
         delta_h: np.ndarray,
+        damping: float,
     ) -> tuple[np.ndarray, bool]:
         """Keep joints inside their limits (lock those that would cross, re-solve) and speeds."""
         limited = False
@@ -442,7 +473,7 @@ class CapsuleController:
                 self._w_inv,
                 self.config.r_step_rad,
                 locked=np.array(crossing),
-                damping=self.config.heading_damping,
+                damping=damping,
             )
             lo, hi = np.array(self._q_lo), np.array(self._q_hi)
             dq = np.clip(q + dq, np.minimum(lo, q), np.maximum(hi, q)) - q

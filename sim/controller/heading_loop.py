@@ -33,9 +33,9 @@ the rocking and the raster's corners wind the integral up; freezing the integral
 lags its aim helped at 8 mm/s and hurt at 4 mm/s.) Most of the rocking
 was the position loop's: localization noise through Kp and Kd shakes the magnet; with heading
 sensing the simulation therefore runs the quieter position tuning of
-:mod:`sim.controller.tuning` (and λ = 0.1), which brought the RCM's mean error from ≈ 4.8° to
-≈ 1.1°. The measured effect is in the experiments' metrics (``python -m sim.experiments all
---heading-sensing``).
+:mod:`sim.controller.tuning` (with its own heading damping), which brought the RCM's mean error
+from ≈ 4.8° to ≈ 1.2°. The measured effect is in the experiments' metrics (``python -m
+sim.experiments all --heading-sensing``).
 """
 
 from __future__ import annotations

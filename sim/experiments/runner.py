@@ -36,7 +36,8 @@ class RunSettings:
         control_rate_hz: Arm update rate [Hz].
         r_rad_s: The step bound r [rad/s], or None for the controller's default.
         heading_damping: λ of the damped heading cost, or None for the controller's default
-            (0 = the paper's exact minimization).
+            (0 = the paper's exact minimization); a λ given holds throughout
+            (:meth:`ControllerConfig.with_heading_damping`).
         settle_s: Time to lift off and settle before the maneuver [s].
         tail_s: Time logged after the maneuver's end [s].
         scene: Where the capsule swims (the paper's experiments: the tank).
@@ -80,15 +81,12 @@ def simulation_for(settings: RunSettings, params: Params | None = None, arm=None
 
 
 def _controller_config(settings: RunSettings) -> ControllerConfig:
-    overrides = {
-        name: value
-        for name, value in (
-            ("r_rad_s", settings.r_rad_s),
-            ("heading_damping", settings.heading_damping),
-        )
-        if value is not None
-    }
-    return ControllerConfig(control_rate_hz=settings.control_rate_hz, **overrides)
+    cfg = ControllerConfig(control_rate_hz=settings.control_rate_hz)
+    if settings.r_rad_s is not None:
+        cfg = replace(cfg, r_rad_s=settings.r_rad_s)
+    if settings.heading_damping is not None:
+        cfg = cfg.with_heading_damping(settings.heading_damping)
+    return cfg
 
 
 def run_maneuver(

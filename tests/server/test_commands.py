@@ -238,6 +238,22 @@ def test_duplicate_keys_are_refused(parts) -> None:
     assert reply.seq == 3
 
 
+def test_an_operators_heading_damping_holds_while_the_target_turns_too(parts, sim) -> None:
+    handler, _ = parts
+    original = sim.config
+    sim.reconfigure(sensor=replace(sim.config.sensor, heading_sensing=True))
+    try:
+        cfg = sim.controller.config
+        assert cfg.heading_damping_moving is not None  # the closed-loop profile's
+        assert cfg.heading_damping_moving != cfg.heading_damping
+        assert send(handler, "config", heading_damping=0.6).accepted
+        cfg = sim.controller.config
+        assert cfg.heading_damping == cfg.heading_damping_moving == 0.6
+    finally:
+        sim.reconfigure(sensor=original.sensor, controller=original.controller)
+    assert sim.controller.config == original.controller
+
+
 def test_the_gate_is_switched_off_only_from_the_backend_command_line(parts, sim) -> None:
     handler, clock = parts
     off = send(handler, "config", w_threshold=0.0)
