@@ -13,7 +13,7 @@ from sim.controller.tuning import tuned_for
 from sim.estimation.localization import SensorConfig
 from sim.experiments.log import run_metrics
 from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
-from sim.experiments.suite import PAPER_HEADING_DAMPING, PAPER_R_RAD_S
+from sim.experiments.suite import PAPER_HEADING_DAMPING, PAPER_R_RAD_S, variants
 from sim.magnetics.dipole import aligned_heading
 from sim.plant.fields import FieldModel
 from sim.scenario.maneuvers import ManeuverName
@@ -122,19 +122,36 @@ def test_singular_preset_still_gives_up_heading_and_keeps_force(singular_runs) -
     )
 
 
+_GOAL_RUNS = [
+    (name, var)
+    for name in (ManeuverName.RCM, ManeuverName.RASTER, ManeuverName.HEADING, ManeuverName.USHAPE)
+    for var in variants(name)
+]
+
+
+def _heading_goal_deg(name: ManeuverName, kwargs: dict) -> float | None:
+    """The issue's heading goal for a run: ≤ 1.5° on the RCM and the raster up to 8 mm/s,
+    ≤ 5° at 16 mm/s; None where it sets none (the closed loop must then beat the open loop)."""
+    if name == ManeuverName.RCM:
+        return 1.5
+    if name == ManeuverName.RASTER:
+        return 1.5 if kwargs["speed_m_s"] <= 0.008 + 1e-12 else 5.0
+    return None
+
+
 @pytest.mark.parametrize(
-    ("name", "kwargs"),
-    [(ManeuverName.RASTER, {"speed_m_s": 0.008}), (ManeuverName.USHAPE, {})],
-    ids=["raster-8mm_s", "ushape"],
+    ("name", "var"), _GOAL_RUNS, ids=[f"{n}-{v.label}".replace(" ", "") for n, v in _GOAL_RUNS]
 )
-def test_closed_loop_keeps_the_open_loops_position_and_wrist(params, arm, name, kwargs) -> None:
-    """The issue's goals on the two runs the first closed-loop tuning missed (seed 0, distorted
-    field, σ 0.5 mm, σ 1°): the raster's corners at 8 mm/s and the U-shape's wrist."""
+def test_closed_loop_meets_the_goals_against_the_open_loop(params, arm, name, var) -> None:
+    """The issue's goals on the experiments (seed 0, distorted field, σ 0.5 mm, σ 1°, 90 Hz):
+    heading within its goal, position no worse than open loop by more than 10 %, the busiest
+    wrist joint no faster than open loop."""
     runs = {}
     for sensing in (False, True):
         settings = RunSettings(heading_sensing=sensing)
         sim = simulation_for(settings, params, arm)
-        log, wall = run_maneuver(sim, make_maneuver(name, sim.arm, sim.params, **kwargs), settings)
+        maneuver = make_maneuver(name, sim.arm, sim.params, **var.kwargs)
+        log, wall = run_maneuver(sim, maneuver, settings, weights=var.weights)
         runs[sensing] = run_metrics(log, wall)
     open_loop, closed = runs[False], runs[True]
 
@@ -142,13 +159,15 @@ def test_closed_loop_keeps_the_open_loops_position_and_wrist(params, arm, name, 
         return math.degrees(max(m["joint_speed_rms_rad_s"][3:]))
 
     print(
-        f"{name}: position {open_loop['position_error_mm_mean']:.3f} / "
+        f"{name} {var.label}: position {open_loop['position_error_mm_mean']:.3f} / "
         f"{closed['position_error_mm_mean']:.3f} mm, heading "
         f"{open_loop['heading_error_deg_mean']:.2f} / {closed['heading_error_deg_mean']:.2f}°, "
         f"wrist {wrist(open_loop):.1f} / {wrist(closed):.1f} °/s (open / closed)"
     )
     assert closed["position_error_mm_mean"] <= 1.1 * open_loop["position_error_mm_mean"]
     assert wrist(closed) <= wrist(open_loop)
-    assert closed["heading_error_deg_mean"] < 0.7 * open_loop["heading_error_deg_mean"]
-    if name == ManeuverName.RASTER:
-        assert closed["heading_error_deg_mean"] <= 1.5
+    goal = _heading_goal_deg(name, var.kwargs)
+    if goal is None:
+        assert closed["heading_error_deg_mean"] < 0.7 * open_loop["heading_error_deg_mean"]
+    else:
+        assert closed["heading_error_deg_mean"] <= goal
