@@ -9,9 +9,10 @@ mismatch already does. Closed loop it is what is left: the capsule, a lightly da
 the shaken wrist slow, lags the aim where the heading rows are weak. Closed loop therefore:
 
 - Kp 0.015 N/m and Kd 0.005 N·s/m (from 0.02 and 0.01): half of what the noise excites;
-- Kd back to 0.01 for 0.75 s after the reference's velocity steps (:mod:`sim.controller
-  .transients`): at a raster's corner the nearly weightless capsule coasts on, and the quiet Kd
-  alone let it overshoot (8 mm/s: ≈ 1.0 mm mean error against 0.7 open loop);
+- Kd back to 0.01 for 0.75 s after the reference's velocity steps
+  (:mod:`sim.controller.transients`): at a raster's corner the nearly weightless capsule coasts
+  on, and the quiet Kd alone let it overshoot (8 mm/s: ≈ 1.0 mm mean error against 0.7 open
+  loop);
 - λ 0.25 while the heading target holds, 0.14 while it turns: holding, the damping keeps the
   wrist from chasing the noise through weak heading rows (the U-shape, heading down: the null
   space's heading gains are 0.13–0.19, and λ 0.1 ran the wrist at 28°/s RMS against 17 open
