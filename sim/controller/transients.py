@@ -62,10 +62,10 @@ class ReferenceTransients:
         than :data:`HEADING_MOVING_RAD_S` within the last :data:`HEADING_MOVING_HOLD_S`."""
         h = np.asarray(h_target, dtype=float)
         prev, self._h_prev = self._h_prev, h.copy()
-        if prev is not None:
-            angle = math.atan2(float(np.linalg.norm(np.cross(prev, h))), float(prev @ h))
-            if angle > HEADING_MOVING_RAD_S * period_s:
-                self._h_left_s = HEADING_MOVING_HOLD_S
+        # Turned by more than the threshold's angle this tick: cos below its cosine (a dot
+        # product, not atan2 of a cross product: numpy's cross costs ≈ 15 µs in the step).
+        if prev is not None and float(prev @ h) < math.cos(HEADING_MOVING_RAD_S * period_s):
+            self._h_left_s = HEADING_MOVING_HOLD_S
         active = self._h_left_s > 0.0
         self._h_left_s = max(0.0, self._h_left_s - period_s)
         return active
