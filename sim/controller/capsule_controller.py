@@ -57,6 +57,10 @@ __all__ = [
 HEADING_GIVEN_UP_RAD = math.radians(1.0)
 
 
+#: The settings of :class:`ControllerConfig` that None switches off (the paper's behaviour).
+_OPTIONAL_SETTINGS = ("kd_transient_n_s_m", "heading_damping_moving")
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Gains and limits of the controller (SI units).
@@ -134,11 +138,10 @@ class ControllerConfig:
             "integral_limit_n",
             "joint_margin_rad",
             "heading_damping",
-            "kd_transient_n_s_m",
-            "heading_damping_moving",
+            *_OPTIONAL_SETTINGS,
         ):
             value = getattr(self, name)
-            if value is None and name in ("kd_transient_n_s_m", "heading_damping_moving"):
+            if value is None and name in _OPTIONAL_SETTINGS:
                 continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise OutOfRangeError(name, value, "a non-negative finite number")
