@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from server import protocol as proto
-from tests.server.harness import Client, backend, levitating
+from tests.server.harness import Client, backend, levitating, wait_for
 
 pytestmark = pytest.mark.timeout(600)
 C = proto.RejectCode
@@ -60,16 +59,26 @@ def test_accepted_jogs_keep_the_rule_and_the_realized_w(op: Client, field, fract
     assert op.cmd("config", field_model=field, w_threshold=threshold).accepted
     t0 = op.wait_sim_time(0.1).t
     try:
-        sent = time.monotonic()
         first = op.jog("position", (0.0, 0.0, 0.0005))
         # Near the home hover the prediction is above every threshold tried; only the
         # watchdog (the realized w below the threshold, e.g. at 0.9 x on the distorted field)
-        # may refuse it, and then the states around the reply say so (the flag may clear
-        # again before the next state: the run is free, many times real time).
+        # may refuse it, and then the gate's last notice before the decision is a violation.
+        # The events say so, not the states: a free run publishes states throttled, and the
+        # flag may set and clear between two published samples.
         if not first.accepted:
-            around = [x for at, x in op.states if at >= sent - 0.2]
             assert first.code == C.GATE_VIOLATION, first
-            assert any(x.gate_violation for x in around), first
+            assert first.w_now < threshold, first
+            decided = wait_for(
+                lambda: next(
+                    (e for e in op.events if e.client == op.id and e.seq == first.seq), None
+                ),
+                "the event of the refused jog",
+                5.0,
+            )
+            op.wait_sim_time(0.1)  # notices are published at the next period's start
+            watch = (proto.NoticeKind.GATE_VIOLATION, proto.NoticeKind.GATE_CLEARED)
+            notices = [e for e in op.events if e.notice in watch and e.t <= decided.t]
+            assert notices and notices[-1].notice is proto.NoticeKind.GATE_VIOLATION, notices
         for kind, frame, raw, pause in sequence:
             norm = math.sqrt(sum(x * x for x in raw))
             scale = MAX[kind] / max(1.0, norm)
