@@ -6,8 +6,12 @@ the same refused before the gate), the state rate as new content at a subscriber
 (:func:`server.protocol.is_new_content`) over 5 s, and the same while another process floods
 bad commands (``flood_hz`` of them per second, sent without waiting for replies), and the gate
 previews on ``magcap/gate/preview`` (their rate over the state window, their compute time).
+Beside them, the transport's own floor: the same round trip to a bare process whose queryable
+answers at once, at the jogs' pace (``zenoh_echo_ms_p50``; a process that wakes from idle for
+each query pays it whatever it computes).
 
-``python -m bench.server --flood PORT SECONDS RATE_HZ`` is the flooding process.
+``python -m bench.server --flood PORT SECONDS RATE_HZ`` is the flooding process,
+``python -m bench.server --echo PORT`` the bare answering one.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import zenoh
 
 from bench.timing import free_port, percentile
 from server import protocol as proto
-from server.zenoh_config import client_config
+from server.zenoh_config import backend_config, client_config
 
 ROOT = Path(__file__).resolve().parents[1]
 CLIENT = "bench"
@@ -38,6 +42,8 @@ PREVIEWED_GAP_S = 0.6
 """Between previewed jogs: the arm arrives (≈ 0.1–0.3 s) and the backend previews from there."""
 STATE_WINDOW_S = 5.0
 FLOOD_HZ = 1500.0
+ECHO_KEY = "magcap/bench/echo"
+ECHO_REPLY = b'{"seq": 1, "accepted": true}'
 
 
 def _round_trip_ms(session: zenoh.Session, key: str, payload: bytes) -> tuple[float, proto.Reply]:
@@ -80,11 +86,60 @@ def flood(port: int, seconds: float, rate_hz: float) -> int:
         session.close()
 
 
+def echo(port: int) -> None:
+    """Answer every query on :data:`ECHO_KEY` at once, until stdin closes."""
+    session = zenoh.open(backend_config(port))
+    try:
+        queryable = session.declare_queryable(
+            ECHO_KEY, lambda query: query.reply(query.key_expr, ECHO_REPLY)
+        )
+        print("ready", flush=True)
+        sys.stdin.read()
+        queryable.undeclare()
+    finally:
+        session.close()
+
+
+def echo_round_trips(token: str, rounds: int = JOGS) -> dict[str, float]:
+    """Round trips to :func:`echo` in its own process, at the jogs' pace and payload size."""
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bench.server", "--echo", str(port)],
+        cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )  # fmt: skip
+    try:
+        if proc.stdout is None or proc.stdout.readline().strip() != "ready":
+            raise RuntimeError("the echo process did not start")
+        session = zenoh.open(client_config(port))
+        try:
+            payload = json.dumps(_jog_body(token, 1, 0.0005)).encode()
+            deadline = time.monotonic() + 10.0
+            while not list(session.get(ECHO_KEY, payload=payload, timeout=1.0)):
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the echo process never answered")
+            trips = []
+            for _ in range(rounds):
+                time.sleep(1.0 / JOG_HZ)
+                start = time.perf_counter()
+                reply = session.get(ECHO_KEY, payload=payload, timeout=5.0).recv()
+                trips.append((time.perf_counter() - start) * 1e3)
+                if reply.ok is None:
+                    raise RuntimeError(f"the echo failed: {reply.err}")
+        finally:
+            session.close()
+    finally:
+        proc.communicate(timeout=10)
+    return {"zenoh_echo_ms_p50": statistics.median(trips)}
+
+
 KEYS = {
     "cmd_ack_ms_p50": "jog round trip, client get to reply, through the gate (median) [ms]",
     "cmd_ack_ms_p99": "the same, 99th percentile [ms]",
     "cmd_ack_rejected_ms_p50": "round trip of a jog refused before the gate (median) [ms]",
     "cmd_acks_measured": "accepted jogs measured",
+    "zenoh_echo_ms_p50": "the transport's floor: the same round trip to a bare process that "
+    "answers at once, at the jogs' pace (median) [ms]",
     "cmd_ack_previewed_ms_p50": "round trip of an accepted jog the gate preview had judged, as "
     "a console's click after the arm arrived (median) [ms]",
     "state_hz": "state samples of new content per second at a subscriber, speed 1 [Hz]",
@@ -148,6 +203,7 @@ def run() -> dict[str, object]:
         time.sleep(3.0)  # the capsule lifts off the floor and settles
         phase("jogs", lambda: _jog_round_trips(session, token))
         phase("previewed jogs", lambda: _previewed_round_trips(session, token))
+        phase("echo", lambda: echo_round_trips(token))
         previews.clear()
         t_preview0 = time.monotonic()
         phase("state", lambda: {"state_hz": _state_hz(counter, STATE_WINDOW_S)})
@@ -256,5 +312,7 @@ def _flood_process(port: int, seconds: float) -> int:
 if __name__ == "__main__":
     if len(sys.argv) == 5 and sys.argv[1] == "--flood":
         print(flood(int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])))
+    elif len(sys.argv) == 3 and sys.argv[1] == "--echo":
+        echo(int(sys.argv[2]))
     else:
         print(json.dumps(run()))

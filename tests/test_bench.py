@@ -81,3 +81,10 @@ def test_bench_gate_figures() -> None:
     assert figures["gate_accepted"] > 0
     assert figures["gate_violations"] == 0
     assert 0.0 <= figures["realized_w_below_0_9_threshold_s"] <= 0.5
+
+
+def test_the_transport_floor_is_a_round_trip_to_a_bare_answering_process() -> None:
+    from bench.server import echo_round_trips
+
+    figures = echo_round_trips("0" * 43, rounds=20)
+    assert 0.0 < figures["zenoh_echo_ms_p50"] < 100.0
