@@ -41,6 +41,18 @@ SLOW_HZ = 10.0
 """Rate of the readouts and control enabling [Hz]."""
 PLOT_HZ = 4.0
 """Rate of the plot updates [Hz] (each sends a 30 s window)."""
+DROPPED_HOLDER_NOTICE_S = 60.0
+"""A tab that opens this long after the holding tab disconnected is told so [s]: a dropped
+websocket comes back as a new tab (viser gives it a new client), without the lease."""
+
+
+@dataclass(frozen=True)
+class DroppedHolder:
+    """The tab that held the lease when it disconnected, and when (its lease was released)."""
+
+    tab_id: str
+    monotonic_s: float
+    wall_clock: str
 
 
 @dataclass
@@ -100,6 +112,7 @@ class Console:
         self._last_refusal_t = 0.0
         self._tabs: dict[int, Tab] = {}
         self._tabs_lock = threading.Lock()
+        self._dropped_holder: DroppedHolder | None = None
         self._holds: dict[str, jog.ActiveHold] = {}
         self._holds_lock = threading.Lock()
         self._stop = threading.Event()
@@ -127,7 +140,19 @@ class Console:
         self.scene.frame_camera(client)
         with self._tabs_lock:
             self._tabs[client.client_id] = Tab(client, tab_id, panel)
+            dropped = self._dropped_holder
         log.info("tab %s connected", tab_id)
+        if dropped is not None and time.monotonic() - dropped.monotonic_s < DROPPED_HOLDER_NOTICE_S:
+            # Most often this very browser tab, back after its websocket dropped: say why it
+            # no longer has control rather than leave the operator to guess.
+            panel.notify(
+                "Control was released",
+                f"The tab that held control ({dropped.tab_id}) disconnected at "
+                f"{dropped.wall_clock}: its connection to the console dropped, or it was closed. "
+                "Its control was released; take control again to continue.",
+                color="yellow",
+                seconds=20.0,
+            )
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._tabs_lock:
@@ -136,6 +161,12 @@ class Console:
             return
         with self._holds_lock:
             self._holds.pop(tab.tab_id, None)
+        state = self.bus.state
+        if state is not None and state.lease == tab.tab_id:
+            with self._tabs_lock:
+                self._dropped_holder = DroppedHolder(
+                    tab.tab_id, time.monotonic(), time.strftime("%H:%M:%S")
+                )
         if tab.token is not None:
             # Hand the lease back at once rather than leaving it to the token's disappearance.
             self.bus.send(
@@ -521,4 +552,12 @@ class Console:
             log.debug("tab %s gone during update", tab.tab_id, exc_info=True)
 
 
-__all__ = ["PLOT_HZ", "SLOW_HZ", "UI_HZ", "Console", "Tab"]
+__all__ = [
+    "DROPPED_HOLDER_NOTICE_S",
+    "PLOT_HZ",
+    "SLOW_HZ",
+    "UI_HZ",
+    "Console",
+    "DroppedHolder",
+    "Tab",
+]

@@ -7,8 +7,9 @@ measures inside the page, so that Playwright's own round trips do not count:
 - ``jog_to_state_ms_p50`` (p90 too): from a click on ``+Z`` (a DOM click, as a mouse click
   would fire it) to the page showing the new target in its applied-state line: console GUI
   event → Zenoh query → backend gate and target → ``magcap/state`` → console → websocket →
-  DOM. Target ≤ 150 ms. A click whose target does not reach the page in 5 s counts in
-  ``jog_to_state_misses``, and ``ui_error`` says where it stopped.
+  DOM. Target ≤ 150 ms. A click whose target does not reach the page in 5 s, or whose target
+  on the page is not the backend's, counts in ``jog_to_state_misses``, and ``ui_error`` says
+  where it stopped (a dropped websocket, for one, costs the tab its lease).
 - ``ui_state_hz``: how many distinct states the page applies per second (its applied-state
   line changing; the console applies only new content), target ≥ 20; ``ui_backend_state_hz``
   is the backend's rate of new content for comparison, and ``ui_state_hz_no_webgl`` the same
@@ -43,8 +44,11 @@ async (label) => {
   const before = target(), seqBefore = line();
   return await new Promise((resolve) => {
     const t0 = performance.now();
+    // A target, not its absence: while viser rebuilds the panel (a reconnected socket) the
+    // line is gone, which is no new target.
+    const moved = () => { const now = target(); return now !== '' && now !== before; };
     const done = () => {
-      if (target() !== before) { observer.disconnect(); resolve({ms: performance.now() - t0}); }
+      if (moved()) { observer.disconnect(); resolve({ms: performance.now() - t0}); }
     };
     const observer = new MutationObserver(done);
     observer.observe(document.body, {subtree: true, childList: true, characterData: true});
@@ -52,9 +56,10 @@ async (label) => {
       // A miss; keep watching 15 s more to tell a late target from one that never comes.
       observer.disconnect();
       const miss = {ms: null, why: 'no change in 5 s', disabled: button.disabled,
-                    lineMoved: line() !== seqBefore, before, after: target(), lateMs: null};
+                    lineMoved: line() !== seqBefore, before, after: target(), lateMs: null,
+                    leaseShown: document.getElementById('magcap-lease-id')?.textContent ?? null};
       const late = new MutationObserver(() => {
-        if (target() !== before) { late.disconnect(); miss.lateMs = performance.now() - t0; }
+        if (moved()) { late.disconnect(); miss.lateMs = performance.now() - t0; }
       });
       late.observe(document.body, {subtree: true, childList: true, characterData: true});
       setTimeout(() => { late.disconnect(); resolve(miss); }, 15000);
@@ -143,11 +148,16 @@ def _measure(h: Any, browser: Any, stack: Any) -> dict[str, Any]:
         label = "+Z" if k % 2 == 0 else "-Z"
         target_before = stack.probe.state.target_position
         result = page.evaluate(_JOG_JS, label)
-        if result.get("ms") is not None:
+        moved = stack.probe.state.target_position != target_before
+        if result.get("ms") is not None and moved:
             latencies.append(result["ms"])
+        elif result.get("ms") is not None:
+            misses.append(f"{label}: the page showed a target the backend does not have")
         else:
-            # Where did it stop: the backend's target (probe) says whether the jog got there.
-            moved = stack.probe.state.target_position != target_before
+            # Where did it stop: the backend's target (probe) says whether the jog got there;
+            # the lease and the tab id the page shows, whether the tab is still the one that
+            # took control (a dropped websocket comes back as a new tab, without the lease:
+            # tests/browser/test_reconnect.py).
             misses.append(
                 f"{label}: {result.get('why')}, "
                 + (
@@ -157,7 +167,8 @@ def _measure(h: Any, browser: Any, stack: Any) -> dict[str, Any]:
                 )
                 + f" (button disabled: {result.get('disabled')}, "
                 f"page state moving: {result.get('lineMoved')}, backend target changed: "
-                f"{moved}, lease: {stack.probe.state.lease == tab_id})"
+                f"{moved}, lease: {stack.probe.state.lease == tab_id}, "
+                f"holder shown: {result.get('leaseShown')!r} (was {tab_id!r}))"
             )
         page.wait_for_timeout(300)
     out["jog_to_state_misses"] = len(misses)

@@ -7,6 +7,8 @@ its kernels), and the page says so, then recovers without a reload.
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -46,5 +48,46 @@ def test_backend_restart_shows_disconnected_then_starting_then_recovers(
         assert page.get_by_role("button", name="+Z", exact=True).is_disabled()
         h.wait_status(page, "connected", timeout_s=180.0)
         h.wait_for(lambda: line.text_content() != stale, "fresh state in the page", 20.0)
+    finally:
+        page.close()
+
+
+def _drop_websockets(http_port: int) -> bool:
+    """Abort the browser's TCP connections to the console (``ss -K``, as a network fault
+    would); whether any was aborted."""
+    ss = shutil.which("ss")
+    if ss is None:
+        return False
+    out = subprocess.run(
+        [ss, "-K", "-t", "dst", "127.0.0.1", "dport", "=", str(http_port)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    return out.returncode == 0 and "ESTAB" in out.stdout
+
+
+def test_a_dropped_websocket_releases_control_and_the_page_says_why(
+    browser: Any, own_stack: Stack
+) -> None:
+    """A websocket drop brings the page back as a new viser client: the old tab's lease is
+    released (nobody holds it), and the new tab says why it lost control; its jog buttons are
+    disabled and a click moves nothing. This is one way a click reaches no new target."""
+    page = h.open_console(browser, own_stack.url)
+    try:
+        tab_id = h.take_control(page, own_stack.probe)
+        if not _drop_websockets(own_stack.http_port):
+            pytest.skip("cannot abort TCP connections here (ss -K)")
+        own_stack.probe.wait_state(lambda s: s.lease is None, "the lease released", 10.0)
+        notice = page.locator(".mantine-Notification-root", has_text="Control was released")
+        notice.wait_for(timeout=20_000)
+        assert tab_id in (notice.text_content() or "")
+        plus_z = page.get_by_role("button", name="+Z", exact=True)
+        h.wait_for(plus_z.is_disabled, "+Z disabled in the new tab", 10.0)
+        target = own_stack.probe.state.target_position
+        plus_z.dispatch_event("click")
+        page.wait_for_timeout(1000)
+        assert own_stack.probe.state.target_position == target
+        assert own_stack.probe.state.lease is None
     finally:
         page.close()
