@@ -83,11 +83,14 @@ def markdown(figures: dict[str, Any]) -> str:
             if figures.get(key):
                 lines.append(f"| `{key}` | — | {figures[key]} |")
     lines.append("")
+    loads = [x for x in (figures["load_before"], figures["load_after"]) if x is not None]
+    busy = bool(loads) and max(loads) > figures["cores"]
     lines.append(
         f"Measured {figures['date']} on {figures['cpu']} ({figures['cores']} cores, "
         f"Python {figures['python']}); 1-minute load average {figures['load_before']} before, "
-        f"{figures['load_after']} after (above the core count, other processes competed for the "
-        "machine). `python -m bench --readme README.md` regenerates this table."
+        f"{figures['load_after']} after"
+        + (" (above the core count: other processes competed for the machine)" if busy else "")
+        + ". `python -m bench --readme README.md` regenerates this table."
     )
     return "\n".join(lines)
 

@@ -47,6 +47,9 @@ def test_a_failing_group_reports_null_with_its_reason_and_the_next_still_runs(
     finally:
         del bench_main.GROUPS["broken"]
     assert "| `broken_ms` | null |" in table and "no change in 5 s" in table
+    assert "competed" not in table  # a load below the core count is no competition
+    figures.update(load_after=figures["cores"] + 0.5)
+    assert "other processes competed" in bench_main.markdown(figures)
     readme = tmp_path / "README.md"
     readme.write_text(f"intro\n{bench_main.BEGIN}\nold table\n{bench_main.END}\noutro\n")
     bench_main.write_readme(readme, table)
