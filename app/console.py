@@ -142,9 +142,16 @@ class Console:
             self._tabs[client.client_id] = Tab(client, tab_id, panel)
             dropped = self._dropped_holder
         log.info("tab %s connected", tab_id)
-        if dropped is not None and time.monotonic() - dropped.monotonic_s < DROPPED_HOLDER_NOTICE_S:
+        state = self.bus.state
+        if (
+            dropped is not None
+            and time.monotonic() - dropped.monotonic_s < DROPPED_HOLDER_NOTICE_S
+            and state is not None
+            and state.lease in (None, dropped.tab_id)  # its release may still be on its way
+        ):
             # Most often this very browser tab, back after its websocket dropped: say why it
-            # no longer has control rather than leave the operator to guess.
+            # no longer has control rather than leave the operator to guess (unless another
+            # tab has taken control since).
             panel.notify(
                 "Control was released",
                 f"The tab that held control ({dropped.tab_id}) disconnected at "

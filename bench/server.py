@@ -129,7 +129,11 @@ def echo_round_trips(token: str, rounds: int = JOGS) -> dict[str, float]:
         finally:
             session.close()
     finally:
-        proc.communicate(timeout=10)
+        try:
+            proc.communicate(timeout=10)  # stdin closes: the echo process ends
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
     return {"zenoh_echo_ms_p50": statistics.median(trips)}
 
 
