@@ -55,7 +55,9 @@ async (label) => {
     setTimeout(() => {
       // A miss; keep watching 15 s more to tell a late target from one that never comes.
       observer.disconnect();
+      // How late this timer fired says whether the page's main thread itself was stalled.
       const miss = {ms: null, why: 'no change in 5 s', disabled: button.disabled,
+                    timerLateMs: performance.now() - t0 - 5000,
                     lineMoved: line() !== seqBefore, before, after: target(), lateMs: null,
                     leaseShown: document.getElementById('magcap-lease-id')?.textContent ?? null};
       const late = new MutationObserver(() => {
@@ -165,7 +167,8 @@ def _measure(h: Any, browser: Any, stack: Any) -> dict[str, Any]:
                     if result.get("lateMs") is not None
                     else "lost: not shown within 20 s"
                 )
-                + f" (button disabled: {result.get('disabled')}, "
+                + f" (page's 5 s timer fired {result.get('timerLateMs', 0):.0f} ms late, "
+                f"button disabled: {result.get('disabled')}, "
                 f"page state moving: {result.get('lineMoved')}, backend target changed: "
                 f"{moved}, lease: {stack.probe.state.lease == tab_id}, "
                 f"holder shown: {result.get('leaseShown')!r} (was {tab_id!r}))"
