@@ -117,8 +117,6 @@ class Console:
         self._holds_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.applied_count = 0
-        """States of new content applied to the scene since start (for the UI bench)."""
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         bus.on_event(self._on_event)
@@ -518,7 +516,6 @@ class Console:
         self.jfa_overlay.update(state)
         self.w_history.append(state.t, (state.w, state.w_threshold))
         self.error_history.append(state.t, (state.tracking_error_m,))
-        self.applied_count += 1
 
     def _update_camera(
         self,
