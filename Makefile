@@ -7,12 +7,14 @@ OUT ?= out
 ZENOH_PORT ?= 7447
 UI_PORT ?= 8080
 
-.PHONY: run test lint format bench report clean
+.PHONY: run test test-generic lint format bench report docs clean
 
+# uv installs the same versions as pip (they read the same index) in half the time: its
+# downloads and unpacking run in parallel.
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet uv
+	$(VENV)/bin/uv pip install --quiet --python $(PY) -e '.[test,docs]'
 	touch $(STAMP)
 
 # The backend (in the stomach phantom: what an operator rehearses) and the console, both on
@@ -35,11 +37,28 @@ report: $(STAMP)
 	$(PY) -m sim.analysis jfa-map --out $(OUT)/jfa-map --points 100
 	$(PY) -m sim.experiments all --out $(OUT)/experiments
 
+# After the kernels are compiled once, the tests run in parallel (pytest-xdist, TEST_JOBS
+# workers; tests sharing a session fixture stay on one worker: tests/conftest.py), then those
+# marked `realtime` (their claim is about wall-clock behaviour) one at a time on a quiet
+# machine. Each stage prints its wall time; each phase lists its slowest tests.
+TEST_JOBS ?= 2
+STAGE := bash .ci/stage
+PYTEST := $(PY) -m pytest --durations=40
 test: $(STAMP)
-	$(PY) -m ruff check .
-	$(PY) -m ruff format --check .
-	$(PY) -m sim.warmup
-	$(PY) -m pytest
+	@$(STAGE) lint sh -c '$(PY) -m ruff check . && $(PY) -m ruff format --check .'
+	@$(STAGE) warm-up $(PY) -m sim.warmup
+	@$(STAGE) tests $(PYTEST) -n $(TEST_JOBS) --dist loadgroup -m "not realtime"
+	@$(STAGE) tests-realtime $(PYTEST) -m realtime
+
+# The whole suite with the compiled kernels built for a generic x86-64 CPU (no AVX, no FMA),
+# in a cache of their own: a test tuned to one CPU's floating point shows itself here.
+test-generic: $(STAMP)
+	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(CURDIR)/.cache/numba-generic $(MAKE) test
+
+# The documentation site (docs/, mkdocs.yml) into site/; strict: a broken link, heading or API
+# reference fails. `make test` builds it too (tests/test_docs.py).
+docs: $(STAMP)
+	$(PY) -m mkdocs build --strict
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
@@ -52,4 +71,4 @@ bench: $(STAMP)
 	$(PY) -m bench --json
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(OUT) .pytest_cache .cache site

@@ -5,6 +5,9 @@ told otherwise) and talks to the backend over Zenoh (``tcp/127.0.0.1:ZENOH_PORT`
 or the endpoints of ``--zenoh-config FILE``). Start it before or after the backend: it shows
 "disconnected" until the backend's liveliness token appears, and recovers when the backend
 restarts.
+
+``python -m app --gamepad [...]`` runs the gamepad node instead (``python -m app.gamepad``, whose
+options follow: ``--mapping``, ``--zenoh-port``, ``--zenoh-config``, ``--client-id``).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import viser
 
 from app.bus import Bus
 from app.console import PLOT_HZ, SLOW_HZ, UI_HZ, Console
+from app.drill_reference import DEFAULT_REFERENCE, DrillReference
 from server import protocol as proto
 from server.zenoh_config import DEFAULT_PORT, client_config, summary
 from sim.errors import MagcapError
@@ -59,12 +63,30 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--ui-hz", type=float, default=UI_HZ, help="state apply rate (default %(default)s)"
     )
     parser.add_argument(
+        "--drill-reference",
+        metavar="FILE",
+        default=str(DEFAULT_REFERENCE),
+        help="the expert's reference on the drills: a metrics.json of python -m sim.experiments "
+        "drills (default: the shipped one)",
+    )
+    parser.add_argument(
         "--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"]
+    )
+    parser.add_argument(
+        "--gamepad",
+        action="store_true",
+        help="run the gamepad node instead of the web page (python -m app.gamepad --help)",
     )
     return parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--gamepad" in argv:
+        # Imported here: the web console never loads SDL.
+        from app.gamepad.__main__ import main as gamepad_main
+
+        return gamepad_main([a for a in argv if a != "--gamepad"])
     args = parse_args(argv)
     logging.basicConfig(
         level=args.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
@@ -88,7 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         host=args.host, port=args.port, label="magcap console", verbose=False
     )
     try:
-        console = Console(server, bus, params, ui_hz=args.ui_hz, slow_hz=SLOW_HZ, plot_hz=PLOT_HZ)
+        console = Console(
+            server, bus, params, ui_hz=args.ui_hz, slow_hz=SLOW_HZ, plot_hz=PLOT_HZ,
+            reference=DrillReference.load(args.drill_reference),
+        )  # fmt: skip
         console.start()
         log.info("console %s serving http://%s:%d", args.client_id, args.host, server.get_port())
         stop.wait()

@@ -19,6 +19,7 @@ one) comes back as a :class:`CommandResult` to the callback given with the comma
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import itertools
 import logging
@@ -111,14 +112,23 @@ class Bus:
         config: The session's config (``server.zenoh_config.client_config``).
         console_id: This console's client id (its process-level liveliness token).
         reply_timeout_s: How long a command waits for its reply [s].
+        media: Subscribe to the camera, coverage and gate preview too (the web console); False
+            for a node that only drives and reads state (the gamepad), which then never receives
+            the camera's JPEG stream.
     """
 
     def __init__(
-        self, config: zenoh.Config, console_id: str, reply_timeout_s: float = REPLY_TIMEOUT_S
+        self,
+        config: zenoh.Config,
+        console_id: str,
+        reply_timeout_s: float = REPLY_TIMEOUT_S,
+        *,
+        media: bool = True,
     ) -> None:
         proto.alive_client_key(console_id)  # validates the id before anything is opened
         self.console_id = console_id
         self.reply_timeout_s = reply_timeout_s
+        self.media = media
         self._config = config
         self._session: zenoh.Session | None = None
         self._declared: list[Any] = []
@@ -130,6 +140,9 @@ class Bus:
         self._seq_lock = threading.Lock()
         self._queue: queue.Queue[_Pending | None] = queue.Queue()
         self._worker: threading.Thread | None = None
+        # Reads (a trainee's attempts) get their own thread: a slow one never holds back a
+        # command (an e-stop) queued behind it.
+        self._reads = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="bus-read")
         self._state_listeners: list[Callable[[proto.State], None]] = []
         self._event_listeners: list[Callable[[proto.Event], None]] = []
         self._alive_listeners: list[Callable[[bool], None]] = []
@@ -167,12 +180,15 @@ class Bus:
         """Open the session, subscribe, declare the console's token and start the sender."""
         self._session = session = zenoh.open(self._config)
         live = session.liveliness()
+        if self.media:
+            self._declared += [
+                session.declare_subscriber(proto.KEY_CAMERA, self._on_camera_sample),
+                session.declare_subscriber(proto.KEY_COVERAGE, self._on_coverage_sample),
+                session.declare_subscriber(proto.KEY_GATE_PREVIEW, self._on_preview_sample),
+            ]
         self._declared += [
             session.declare_subscriber(proto.KEY_STATE, self._on_state_sample),
             session.declare_subscriber(proto.KEY_EVENTS, self._on_event_sample),
-            session.declare_subscriber(proto.KEY_CAMERA, self._on_camera_sample),
-            session.declare_subscriber(proto.KEY_COVERAGE, self._on_coverage_sample),
-            session.declare_subscriber(proto.KEY_GATE_PREVIEW, self._on_preview_sample),
             live.declare_subscriber(proto.KEY_ALIVE_SIM, self._on_sim_token, history=True),
             live.declare_subscriber(
                 proto.KEY_ALIVE_STARTING, self._on_starting_token, history=True
@@ -193,6 +209,7 @@ class Bus:
             self._queue.put(None)
             self._worker.join(timeout=self.reply_timeout_s + 1.0)
             self._worker = None
+        self._reads.shutdown(wait=False, cancel_futures=True)
         session, self._session = self._session, None
         if session is None:
             return
@@ -365,6 +382,49 @@ class Bus:
                     item.on_result(result)
                 except Exception:  # a UI bug must not kill the sender
                     log.exception("command result callback failed")
+
+    def query_attempts(
+        self,
+        query: proto.AttemptsQuery,
+        on_reply: Callable[[proto.AttemptsReply | None, str | None], None],
+    ) -> None:
+        """Ask the backend for a trainee's attempts (``magcap/training/attempts``); never
+        blocks. ``on_reply(reply, None)``, or ``(None, why)`` without an answer, from the
+        reading thread."""
+
+        def ask() -> None:
+            reply, error = self._ask_attempts(query)
+            try:
+                on_reply(reply, error)
+            except Exception:
+                log.exception("attempts callback failed")
+
+        with contextlib.suppress(RuntimeError):  # closing: nobody waits for the answer
+            self._reads.submit(ask)
+
+    def _ask_attempts(
+        self, query: proto.AttemptsQuery
+    ) -> tuple[proto.AttemptsReply | None, str | None]:
+        session = self._session
+        if session is None:
+            return None, "console is shutting down"
+        if not self.sim_alive:
+            return None, "backend disconnected"
+        try:
+            for reply in session.get(
+                proto.KEY_TRAINING_ATTEMPTS,
+                payload=proto.encode(query),
+                timeout=self.reply_timeout_s,
+            ):
+                if reply.ok is None:
+                    continue
+                try:
+                    return proto.decode_attempts_reply(reply.ok.payload), None
+                except proto.ProtocolError as exc:
+                    return None, f"undecodable reply: {exc}"
+        except zenoh.ZError as exc:
+            return None, f"query failed: {exc}"
+        return None, f"no reply within {self.reply_timeout_s:g} s"
 
     def _query(self, item: _Pending) -> CommandResult:
         t0 = time.monotonic()

@@ -18,6 +18,7 @@ import time
 import numpy as np
 import viser
 
+from app.gate_zone import GateZone, gate_zone
 from server import protocol as proto
 from sim.camera.scenes import SceneMesh, scene_mesh
 from sim.errors import MagcapError
@@ -47,8 +48,6 @@ def exam_clock(seconds: float) -> str:
 def camera_html(jpeg: bytes, frame: proto.CameraFrame) -> str:
     """The view: the JPEG as a data URI, w and the heading flag over it."""
     src = "data:image/jpeg;base64," + base64.b64encode(jpeg).decode("ascii")
-    from app.panel import GateZone, gate_zone  # the panel's zones (imported late: no cycle)
-
     w = "" if frame.w is None else f"w {frame.w:.3g}"
     low = (
         frame.w is not None
@@ -127,7 +126,8 @@ class CameraPanel:
         coverage: proto.CoverageReport | None,
     ) -> None:
         """Show the latest frame and report (each only when it changed)."""
-        if camera is not None and camera[1].seq != self._frame_seq:
+        # Hidden in the camera layout (the large view shows the frame): nothing to send.
+        if camera is not None and self.view.visible and camera[1].seq != self._frame_seq:
             self._frame_seq = camera[1].seq
             self.view.content = camera_html(*camera)
         if coverage is not None and coverage is not self._report:

@@ -23,13 +23,15 @@ from typing import Any
 import numpy as np
 import viser
 
-from app import jog
+from app import drive, jog
 from app.bus import Bus, CommandResult, ConnectionStatus
 from app.camera_view import CoverageTint
+from app.drill_reference import DrillReference
 from app.history import History
 from app.jfa_overlay import JfaOverlay
 from app.panel import REFUSAL_LOG_LENGTH, Panel, Refusal
 from app.scene import ConsoleScene
+from app.training_tab import ATTEMPTS_ASKED
 from server import protocol as proto
 from sim.params import Params
 
@@ -77,6 +79,7 @@ class Console:
         bus: The started bus.
         params: Geometry for the scene.
         ui_hz, slow_hz, plot_hz: Update rates (see the module docstring).
+        reference: The expert's reference on the drills (the shipped one by default).
     """
 
     def __init__(
@@ -88,8 +91,10 @@ class Console:
         ui_hz: float = UI_HZ,
         slow_hz: float = SLOW_HZ,
         plot_hz: float = PLOT_HZ,
+        reference: DrillReference | None = None,
     ) -> None:
         self.server = server
+        self.reference = reference or DrillReference.load()
         self.bus = bus
         self.params = params
         self.ui_period_s = 1.0 / ui_hz
@@ -103,6 +108,7 @@ class Console:
         self.scene = ConsoleScene(server, params)
         self.scene.on_target_drag(self._on_target_drag)
         self.jfa_overlay = JfaOverlay(server, params)
+        self._arm_missing_said: str | None = None
         self.coverage_tint = CoverageTint(server, params)
         self.w_history = History(("w", "threshold"))
         self.error_history = History(("tracking_error_m",))
@@ -113,8 +119,9 @@ class Console:
         self._tabs: dict[int, Tab] = {}
         self._tabs_lock = threading.Lock()
         self._dropped_holder: DroppedHolder | None = None
-        self._holds: dict[str, jog.ActiveHold] = {}
-        self._holds_lock = threading.Lock()
+        self.driver = drive.TwistDriver(
+            lambda: self.bus.state, bus.next_seq, self.token_of, self._send
+        )
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         server.on_client_connect(self._on_connect)
@@ -133,7 +140,9 @@ class Console:
     def _on_connect(self, client: viser.ClientHandle) -> None:
         tab_id = self.tab_id_of(client)
         self.bus.declare_client(tab_id)
-        panel = Panel(client, tab_id, self, self.w_history, self.error_history)
+        panel = Panel(
+            client, tab_id, self, self.w_history, self.error_history, reference=self.reference
+        )
         panel.show_refusals(list(self.refusals))
         self.scene.frame_camera(client)
         with self._tabs_lock:
@@ -164,8 +173,7 @@ class Console:
             tab = self._tabs.pop(client.client_id, None)
         if tab is None:
             return
-        with self._holds_lock:
-            self._holds.pop(tab.tab_id, None)
+        self.driver.release(tab.tab_id)  # a tab gone mid-drive stops its drive at once
         state = self.bus.state
         if state is not None and state.lease == tab.tab_id:
             with self._tabs_lock:
@@ -249,58 +257,13 @@ class Console:
         )
         self._send(tab_id, cmd, f"jog {button.label}")
 
-    def hold_tick(
-        self, tab_id: str, button: jog.JogButton, step: float, frame: proto.JogFrame
+    def drive_tick(
+        self, tab_id: str, button: jog.JogButton, frame: proto.JogFrame, fraction: float
     ) -> None:
-        now = time.monotonic()
-        with self._holds_lock:
-            hold = self._holds.get(tab_id)
-            first = (
-                hold is None or hold.button != button or hold.step != step or hold.frame != frame
-            )
-            if first:
-                hold = self._holds[tab_id] = jog.ActiveHold(button, step, frame, now)
-            hold.last_tick = now
-            due = hold.due(now)
-            if due:
-                hold.last_sent = now
-        if due:  # the first refresh at once; the UI loop paces the next ones
-            # The one that starts the hold never expires: the click ending this press is
-            # swallowed, so without it the press would move nothing, silently.
-            self._send_held(tab_id, hold, first=first)
+        self.driver.tick(tab_id, button, frame, fraction)
 
-    def end_hold(self, tab_id: str, button: jog.JogButton) -> None:
-        # Nothing to send: the backend's dead-man stops the motion within HOLD_TIMEOUT_S.
-        with self._holds_lock:
-            if (hold := self._holds.get(tab_id)) is not None and hold.button == button:
-                del self._holds[tab_id]
-
-    def _send_held(self, tab_id: str, hold: jog.ActiveHold, *, first: bool = False) -> None:
-        state = self.bus.state
-        rate = None if state is None else state.control_rate_hz
-        if not rate:
-            return  # the backend has not said its control rate: no held delta to send
-        cmd = proto.JogCommand(
-            client=tab_id,
-            seq=self.bus.next_seq(),
-            token=self.token_of(tab_id),
-            kind=hold.button.kind,
-            frame=hold.frame,
-            delta=jog.held_delta(hold.button, hold.step, rate),
-            hold=True,
-        )
-        # A refresh that waited past the dead-man's timeout is useless: the bus drops it.
-        expires_s = None if first else proto.HOLD_TIMEOUT_S
-        self._send(tab_id, cmd, f"jog {hold.button.label} (held)", expires_s=expires_s)
-
-    def _refresh_holds(self, now: float) -> None:
-        with self._holds_lock:
-            for tab_id, hold in list(self._holds.items()):
-                if hold.expired(now):
-                    del self._holds[tab_id]
-                elif hold.due(now):
-                    hold.last_sent = now
-                    self._send_held(tab_id, hold)
+    def end_drive(self, tab_id: str) -> None:
+        self.driver.release(tab_id)
 
     def preset(self, tab_id: str, action: proto.PresetAction, name: str | None) -> None:
         cmd = proto.PresetCommand(
@@ -311,6 +274,30 @@ class Console:
             name=name,
         )
         self._send(tab_id, cmd, f"preset {action.value}" + (f" {name}" if name else ""))
+
+    def drill(
+        self,
+        tab_id: str,
+        action: proto.DrillAction,
+        name: str | None,
+        trainee: str | None,
+        seed: int,
+    ) -> None:
+        cmd = proto.DrillCommand(
+            client=tab_id,
+            seq=self.bus.next_seq(),
+            token=self.token_of(tab_id),
+            action=action,
+            name=name,
+            trainee=trainee,
+            seed=seed,
+        )
+        self._send(tab_id, cmd, f"drill {action.value}" + (f" {name}" if name else ""))
+
+    def query_attempts(self, tab_id: str, trainee: str, on_reply) -> None:
+        """Ask the backend for ``trainee``'s attempts (the Training tab's list and curve)."""
+        query = proto.AttemptsQuery(client=tab_id, trainee=trainee, limit=ATTEMPTS_ASKED)
+        self.bus.query_attempts(query, on_reply)
 
     def preview(
         self, tab_id: str, frame: proto.JogFrame, position_step: float, heading_step: float
@@ -383,12 +370,8 @@ class Console:
                 tab.panel.request_preview()  # the backend previews this tab's steps
         if result.accepted:
             return  # accepted commands do not nag
-        if (
-            result.command.__class__ is proto.JogCommand
-            and result.command.hold
-            and result.reply is None
-        ):
-            return  # a dropped held refresh: the next one (or the dead-man) takes over
+        if isinstance(result.command, proto.TwistCommand) and result.reply is None:
+            return  # a dropped twist refresh: the next one (or the dead-man) takes over
         reply = result.reply
         refusal = Refusal(
             wall_time=time.time(),
@@ -461,10 +444,12 @@ class Console:
         """Start the UI thread."""
         self._thread = threading.Thread(target=self._loop, name="console-ui", daemon=True)
         self._thread.start()
+        self.driver.start()
 
     def stop(self) -> None:
         """Stop the UI thread and the map's worker process."""
         self._stop.set()
+        self.driver.stop()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         self.jfa_overlay.close()
@@ -474,8 +459,7 @@ class Console:
         last_state: proto.State | None = None
         last_tick = last_slow = last_plot = 0.0
         while not self._stop.is_set():
-            # Wake at least every hold refresh period, state or not.
-            self.bus.state_arrived.wait(timeout=min(self.slow_period_s, proto.HOLD_REFRESH_S / 2))
+            self.bus.state_arrived.wait(timeout=self.slow_period_s)
             now = time.monotonic()
             # Throttle to ui_hz: a state arriving sooner waits for the next tick.
             if now - last_tick < self.ui_period_s:
@@ -486,7 +470,6 @@ class Console:
             state = self.bus.state
             status = self.bus.status
             try:
-                self._refresh_holds(now)
                 if state is not None and state is not last_state:
                     last_state = state
                     # Only new content moves the scene (and counts as an applied state).
@@ -505,7 +488,7 @@ class Console:
                     self._update_tab(
                         tab, status, state, last_applied, consoles, slow, plot, refusals
                     )
-                    self._update_camera(tab, camera, coverage)
+                    self._update_camera(tab, camera, coverage, state if slow else None)
                 if slow:
                     self.coverage_tint.update(coverage)
             except Exception:
@@ -513,6 +496,14 @@ class Console:
 
     def _apply(self, state: proto.State) -> None:
         self.scene.update(state)
+        missing = self.scene.arm.missing
+        if missing is not None and missing != self._arm_missing_said:
+            for tab in self.tabs():
+                try:
+                    tab.panel.notify("Arm not drawn", missing, color="yellow", seconds=10.0)
+                except Exception:
+                    log.debug("could not notify %s", tab.tab_id, exc_info=True)
+        self._arm_missing_said = missing
         self.jfa_overlay.update(state)
         self.w_history.append(state.t, (state.w, state.w_threshold))
         self.error_history.append(state.t, (state.tracking_error_m,))
@@ -522,9 +513,15 @@ class Console:
         tab: Tab,
         camera: tuple[bytes, proto.CameraFrame] | None,
         coverage: proto.CoverageReport | None,
+        state: proto.State | None,
     ) -> None:
+        """The panel's camera and checklist, the large view's frame and (given ``state``, at
+        the slow rate) its overlay."""
         try:
             tab.panel.camera.update(camera, coverage)
+            tab.panel.pad.update_image(camera)
+            if state is not None:
+                tab.panel.pad.update_overlay(state)
         except RuntimeError:
             log.debug("tab %s gone during update", tab.tab_id, exc_info=True)
 

@@ -45,6 +45,7 @@ class SliceData:
     """What the worker sends back: grid points [m], σ per point (NaN = unreachable)."""
 
     heading: np.ndarray
+    arm: str | None
     positions_m: np.ndarray
     sigma: np.ndarray
     spacing_m: float
@@ -52,19 +53,23 @@ class SliceData:
 
 
 @functools.cache
-def _worker_model():
+def _worker_model(arm_name: str | None):
+    """The backend's arm (``State.arm``: one of :mod:`sim.arm.registry`; None: the parameter
+    file's), placed as the backend places it."""
     from sim.arm.model import ArmMagnet
     from sim.params import load_params
 
-    params = load_params()
+    params = load_params(arm=arm_name)
     return ArmMagnet(params), params
 
 
-def compute_slice_data(heading: tuple[float, float, float], plane: str, points: int) -> SliceData:
-    """In the worker process: one jfa-map slice, flattened for transfer."""
+def compute_slice_data(
+    heading: tuple[float, float, float], plane: str, points: int, arm_name: str | None = None
+) -> SliceData:
+    """In the worker process: one jfa-map slice of ``arm_name``'s arm, flattened for transfer."""
     from sim.analysis.jfa_map import compute_slice
 
-    arm, params = _worker_model()
+    arm, params = _worker_model(arm_name)
     sl = compute_slice(
         arm, params, np.asarray(heading), plane, points, half_width_m=HALF_WIDTH_M, workers=1
     )
@@ -75,7 +80,7 @@ def compute_slice_data(heading: tuple[float, float, float], plane: str, points: 
     reach = np.isfinite(sigma[keep])
     near = float(np.mean(sigma[keep][reach] > 70.0)) if reach.any() else 0.0
     spacing = float(abs(sl.u_m[1] - sl.u_m[0]))
-    return SliceData(np.asarray(heading), pos[keep], sigma[keep], spacing, near)
+    return SliceData(np.asarray(heading), arm_name, pos[keep], sigma[keep], spacing, near)
 
 
 def sigma_colors(sigma: np.ndarray) -> np.ndarray:
@@ -144,17 +149,21 @@ class JfaOverlay:
                 return
             self._future = None
             self._draw(data)
-        stale = self._shown is None or _angle(heading, self._shown.heading) > self._refresh_rad
+        stale = (
+            self._shown is None
+            or self._shown.arm != s.arm
+            or _angle(heading, self._shown.heading) > self._refresh_rad
+        )
         if stale and self._future is None:
-            self._submit(heading)
+            self._submit(heading, s.arm)
         self._mark_magnet(np.asarray(s.magnet_position, dtype=float))
 
-    def _submit(self, heading: np.ndarray) -> None:
+    def _submit(self, heading: np.ndarray, arm_name: str | None) -> None:
         if self._executor is None:
             # Spawn, not fork: the console runs threads (Zenoh, viser) that fork would copy.
             self._executor = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
         self._future = self._executor.submit(
-            compute_slice_data, tuple(heading.tolist()), self._plane, self._points
+            compute_slice_data, tuple(heading.tolist()), self._plane, self._points, arm_name
         )
         if self._shown is None:
             self.status, self.detail = OverlayStatus.COMPUTING, "computing the map…"

@@ -27,28 +27,53 @@ import viser.uplot as uplot
 from app import jog
 from app.bus import ConnectionStatus
 from app.camera_view import CameraPanel
+from app.drill_reference import DrillReference
+from app.drive_pad import DrivePad, bind
+from app.drive_view import Layout
+from app.gate_zone import ZONE_COLORS, gate_zone
 from app.history import History
 from app.scene import FORCE_SCALE_M_PER_N, Colors, hex_color
+from app.training_tab import TrainingActions, TrainingTab
 from server import protocol as proto
+from sim.arm.registry import ArmName
 from sim.scenario.maneuvers import ManeuverName
 
 REFUSAL_LOG_LENGTH = 8
 """The panel lists this many of the latest refusals."""
-NEAR_GATE_RATIO = 2.0
-"""w below this multiple of the threshold shows as "near the gate"."""
-AT_GATE_RATIO = 1.2
-"""w below this multiple of the threshold shows as "at the gate"."""
-JOINT_NAMES = ("shoulder pan", "shoulder lift", "elbow", "wrist 1", "wrist 2", "wrist 3")
+UR_JOINT_LABELS = ("shoulder pan", "shoulder lift", "elbow", "wrist 1", "wrist 2", "wrist 3")
+"""The joint readouts' labels for a Universal Robots arm (its URDF's names are terse)."""
+UR_ARMS = (None, ArmName.UR3, ArmName.UR5, ArmName.UR10)
+"""The arms those labels are for (None: a state that does not name its arm, the UR5's)."""
+
+
+def joint_labels(s: proto.State) -> tuple[str, ...]:
+    """A label per joint of ``s``: the UR arms' usual names, else the URDF's joint names, else
+    ``joint 1`` …"""
+    n = len(s.q)
+    if s.arm in UR_ARMS and n == len(UR_JOINT_LABELS):
+        return UR_JOINT_LABELS
+    if len(s.joint_names) == n:
+        return tuple(s.joint_names)
+    return tuple(f"joint {i + 1}" for i in range(n))
+
+
+def format_weights(weights) -> str:
+    """W's diagonal as the panel's text field shows it."""
+    return ", ".join(f"{w:g}" for w in (round(float(x), 4) for x in weights))
+
+
+def parse_weights(text: str) -> tuple[float, ...] | None:
+    """The weights typed in the panel (commas or spaces between them), or None when they are
+    not all finite numbers. How many and how large is the backend's to judge (it says why)."""
+    try:
+        values = tuple(float(x) for x in text.replace(",", " ").split())
+    except ValueError:
+        return None
+    return values if values and all(map(math.isfinite, values)) else None
+
+
 LOCALIZATION_RATES_HZ = ("30", "60", "90")
 """The paper's localization rates, offered in the settings."""
-
-
-class GateZone(StrEnum):
-    """Where w stands against the gate's threshold."""
-
-    COMFORTABLE = "comfortable"
-    NEAR = "near the gate"
-    AT_GATE = "at the gate"
 
 
 PREVIEW_COLORS = {
@@ -57,21 +82,6 @@ PREVIEW_COLORS = {
     proto.PreviewCode.REFUSED: "red",
 }
 """Jog button colours for the gate preview's verdicts."""
-
-ZONE_COLORS = {
-    GateZone.COMFORTABLE: "#2f9e44",
-    GateZone.NEAR: "#f08c00",
-    GateZone.AT_GATE: "#e03131",
-}
-
-
-def gate_zone(w: float, threshold: float) -> GateZone:
-    """The zone of ``w`` for ``threshold`` (a threshold of 0 disables the gate)."""
-    if threshold <= 0.0 or w >= NEAR_GATE_RATIO * threshold:
-        return GateZone.COMFORTABLE
-    if w >= AT_GATE_RATIO * threshold:
-        return GateZone.NEAR
-    return GateZone.AT_GATE
 
 
 class Role(StrEnum):
@@ -114,7 +124,7 @@ class Refusal:
         return " → ".join(parts)
 
 
-class PanelActions(Protocol):
+class PanelActions(TrainingActions, Protocol):
     """What the panel's controls do; implemented by :class:`app.console.Console`."""
 
     def take_lease(self, tab_id: str) -> None: ...
@@ -124,10 +134,10 @@ class PanelActions(Protocol):
     def jog(
         self, tab_id: str, button: jog.JogButton, step: float, frame: proto.JogFrame
     ) -> None: ...
-    def hold_tick(
-        self, tab_id: str, button: jog.JogButton, step: float, frame: proto.JogFrame
+    def drive_tick(
+        self, tab_id: str, button: jog.JogButton, frame: proto.JogFrame, fraction: float
     ) -> None: ...
-    def end_hold(self, tab_id: str, button: jog.JogButton) -> None: ...
+    def end_drive(self, tab_id: str) -> None: ...
     def preset(self, tab_id: str, action: proto.PresetAction, name: str | None) -> None: ...
     def config(self, tab_id: str, **settings: object) -> None: ...
     def preview(
@@ -201,6 +211,7 @@ class Panel:
         tab_id: The tab's client id on the bus (lease holder id when it operates).
         actions: What the controls do.
         w_history, error_history: Shared plot histories (w and threshold; tracking error).
+        reference: The expert's reference on the drills (the Training tab).
     """
 
     def __init__(
@@ -210,6 +221,8 @@ class Panel:
         actions: PanelActions,
         w_history: History,
         error_history: History,
+        *,
+        reference: DrillReference | None = None,
     ) -> None:
         self.client = client
         self.tab_id = tab_id
@@ -217,7 +230,6 @@ class Panel:
         self.w_history = w_history
         self.error_history = error_history
         self.role = Role.OBSERVER
-        self._holds: dict[str, jog.HoldTracker] = {}
         self._marks: dict[str, tuple[str | None, str]] = {}
         self._dirty_settings: set[str] = set()
         self._threshold_dirty_until = 0.0
@@ -246,6 +258,13 @@ class Panel:
         self.release_button.on_click(lambda e: self._act(e, self.actions.release_lease))
         self.estop_button.on_click(lambda e: self._act(e, self.actions.estop))
         self.reset_button.on_click(lambda e: self._act(e, self.actions.reset))
+        self.pad = DrivePad(
+            gui,
+            self._on_layout,
+            lambda b, frame: self.actions.jog(self.tab_id, b, self._step(b), frame),
+            lambda b, frame: self.actions.drive_tick(self.tab_id, b, frame, self.pad.fraction()),
+            lambda: self.actions.end_drive(self.tab_id),
+        )
         with gui.add_folder("Capsule camera"):
             self.camera = CameraPanel(gui)
 
@@ -260,15 +279,22 @@ class Panel:
             self._build_readouts(gui)
         with tabs.add_tab("Settings"):
             self._build_settings(gui)
+        with tabs.add_tab("Training"):
+            self.training = TrainingTab(
+                gui, tab_id, actions, reference or DrillReference({}, "none"),
+                lambda title, body: self.notify(title, body, color="yellow"),
+            )  # fmt: skip
 
         self._command_controls = [
             self.reset_button,
             *self.jog_buttons.values(),
+            *self.pad.buttons.values(),
             self.preset_start,
             self.preset_pause,
             self.preset_stop,
             self.threshold,
             self.apply_settings,
+            *self.training.controls,
         ]
 
     # ---------------------------------------------------------------------------------------
@@ -296,9 +322,10 @@ class Panel:
             for button in jog.HEADING_BUTTONS:
                 self._add_jog_button(gui, button)
         gui.add_markdown(
-            "Click to jog one step; hold to move continuously. Drag the green gizmo to set "
-            "a target. Button colours are the gate's verdict before you click: green allowed, "
-            "orange near the gate, red would be refused (the predicted w is in each hint)."
+            "Click to jog one step; hold to drive at the pad's speed (release stops). Drag the "
+            "green gizmo to set a target. Button colours are the gate's verdict before you "
+            "click: green allowed, orange near the gate, red would be refused (the predicted "
+            "w is in each hint)."
         )
         self.preview_html = gui.add_html('<span id="magcap-preview">preview: none</span>')
         for handle in (self.jog_frame, self.position_step, self.heading_step):
@@ -374,40 +401,30 @@ class Panel:
 
     def _add_jog_button(self, gui: viser.GuiApi, button: jog.JogButton) -> None:
         handle = gui.add_button(button.label, hint=button.hint)
-        tracker = jog.HoldTracker()
-        self._holds[button.label] = tracker
-
-        # Async callbacks run on viser's event loop in message order, so a press's hold ticks
-        # and its click are seen in the order the browser sent them.
-        async def on_click(event: viser.GuiEvent) -> None:
-            if tracker.click(time.monotonic()):
-                self._jog(button)
-            else:
-                self.actions.end_hold(self.tab_id, button)
-
-        async def on_hold(event: viser.GuiEvent) -> None:
-            if tracker.tick(time.monotonic()):
-                self._hold(button)
-
-        handle.on_click(on_click)
-        handle.on_hold(on_hold, callback_hz=1.0 / jog.HOLD_TICK_S)
+        bind(
+            handle,
+            lambda: self.actions.jog(self.tab_id, button, self._step(button), self._frame()),
+            lambda: self.actions.drive_tick(
+                self.tab_id, button, self._frame(), self.pad.fraction()
+            ),
+            lambda: self.actions.end_drive(self.tab_id),
+        )
         self.jog_buttons[button.label] = handle
 
-    def _step_and_frame(self, button: jog.JogButton) -> tuple[float, proto.JogFrame]:
+    def _step(self, button: jog.JogButton) -> float:
         choice = (
             self.position_step.value
             if button.kind is proto.JogKind.POSITION
             else self.heading_step.value
         )
-        return jog.step_si(button.kind, choice), proto.JogFrame(self.jog_frame.value)
+        return jog.step_si(button.kind, choice)
 
-    def _jog(self, button: jog.JogButton) -> None:
-        step, frame = self._step_and_frame(button)
-        self.actions.jog(self.tab_id, button, step, frame)
+    def _frame(self) -> proto.JogFrame:
+        return proto.JogFrame(self.jog_frame.value)
 
-    def _hold(self, button: jog.JogButton) -> None:
-        step, frame = self._step_and_frame(button)
-        self.actions.hold_tick(self.tab_id, button, step, frame)
+    def _on_layout(self, layout: Layout) -> None:
+        # The panel's own small camera view would repeat the large one.
+        self.camera.view.visible = layout is not Layout.CAMERA
 
     def _build_gate(self, gui: viser.GuiApi) -> None:
         self.gate_html = gui.add_html("")
@@ -523,10 +540,10 @@ class Panel:
             [m.value for m in proto.FieldModel],
             initial_value=proto.FieldModel.DIPOLE.value,
         )
-        self.weights_force = gui.add_vector3("W force", (1.0, 1.0, 1.0), min=(1e-3,) * 3, step=0.1)
-        self.weights_heading = gui.add_vector3(
-            "W heading", (1.0, 1.0, 1.0), min=(1e-3,) * 3, step=0.1
-        )
+        self.weights = gui.add_text(
+            "W per joint", format_weights((1.0,) * 6),
+            hint="the diagonal of W, one weight per joint, base first (the backend checks them)",
+        )  # fmt: skip
         self.r_bound = gui.add_number("Step bound r", 1.0, min=1e-3, step=0.05)
         self.heading_damping = gui.add_number(
             "Heading damping λ", 0.3, min=0.0, step=0.05, hint="0 = the paper's exact step"
@@ -537,8 +554,7 @@ class Panel:
             ("heading_sensing", self.heading_sensing),
             ("heading_noise_std_rad", self.heading_noise),
             ("field_model", self.field_model),
-            ("weights", self.weights_force),
-            ("weights", self.weights_heading),
+            ("weights", self.weights),
             ("r", self.r_bound),
             ("heading_damping", self.heading_damping),
         ):
@@ -575,9 +591,11 @@ class Panel:
         if "field_model" in self._dirty_settings:
             settings["field_model"] = proto.FieldModel(self.field_model.value)
         if "weights" in self._dirty_settings:
-            settings["weights"] = proto.vec6(
-                [*self.weights_force.value, *self.weights_heading.value]
-            )
+            weights = parse_weights(self.weights.value)
+            if weights is None:
+                self.notify("W per joint", f"Not numbers: {self.weights.value!r}", color="red")
+                return
+            settings["weights"] = weights
         if "r" in self._dirty_settings:
             settings["r"] = float(self.r_bound.value)
         if "heading_damping" in self._dirty_settings:
@@ -673,6 +691,7 @@ class Panel:
         self.estop_button.disabled = not connected
         for handle in self._command_controls:
             handle.disabled = not operator
+        self.training.update(s)
         if s is None:
             return
         self._update_gate(s)
@@ -777,10 +796,11 @@ class Panel:
 
     @staticmethod
     def _joints_html(s: proto.State) -> str:
-        lower = s.q_lower or (-2 * math.pi,) * 6
-        upper = s.q_upper or (2 * math.pi,) * 6
+        n = len(s.q)
+        lower = s.q_lower if s.q_lower and len(s.q_lower) == n else (-2 * math.pi,) * n
+        upper = s.q_upper if s.q_upper and len(s.q_upper) == n else (2 * math.pi,) * n
         rows = []
-        for name, q, lo, hi in zip(JOINT_NAMES, s.q, lower, upper, strict=True):
+        for name, q, lo, hi in zip(joint_labels(s), s.q, lower, upper, strict=True):
             frac = (q - lo) / (hi - lo) if hi > lo else 0.5
             margin = min(frac, 1.0 - frac)
             color = "#e03131" if margin < 0.05 else "#f08c00" if margin < 0.15 else "#1c7ed6"
@@ -821,8 +841,7 @@ class Panel:
         if "field_model" not in dirty:
             self.field_model.value = s.field_model.value
         if s.weights is not None and "weights" not in dirty:
-            self.weights_force.value = tuple(round(x, 4) for x in s.weights[:3])
-            self.weights_heading.value = tuple(round(x, 4) for x in s.weights[3:])
+            self.weights.value = format_weights(s.weights)
         if s.r is not None and "r" not in dirty:
             self.r_bound.value = round(float(s.r), 4)
         if s.heading_damping is not None and "heading_damping" not in dirty:
@@ -854,11 +873,9 @@ class Panel:
 
 __all__ = [
     "REFUSAL_LOG_LENGTH",
-    "GateZone",
     "Panel",
     "PanelActions",
     "Refusal",
     "Role",
-    "gate_zone",
     "heading_angles_deg",
 ]

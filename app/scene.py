@@ -25,12 +25,13 @@ import numpy as np
 import trimesh
 import viser
 import yourdfpy
-from viser.extras import ViserUrdf
 
-from app import field_lines
+from app.arm_view import ArmView
+from app.drill_target import DrillTargetView
 from server import protocol as proto
 from sim.arm.model import robot_data_dir
 from sim.frames import quaternion_z_to, rotation_from_wxyz
+from sim.magnetics import field_lines
 from sim.params import Params
 from sim.scene import Scene
 
@@ -197,7 +198,8 @@ MESH_CELL_M = 0.012
 
 
 def load_urdf(params: Params, mesh_cell_m: float = MESH_CELL_M) -> yourdfpy.URDF:
-    """The UR5 URDF of example-robot-data, its visual meshes resolved (and simplified)."""
+    """``params``'s arm's URDF (example-robot-data's, or a user's file), its visual meshes
+    resolved (and simplified)."""
     share = robot_data_dir()
     urdf = yourdfpy.URDF.load(
         str(share / params.arm.urdf),
@@ -248,8 +250,6 @@ def box_edges(center: np.ndarray, size: np.ndarray) -> np.ndarray:
 
 POSITION_QUANTUM_M = 5e-5
 """Scene positions are rounded to this [m] (invisible, and it spares re-renders)."""
-ANGLE_QUANTUM_RAD = 1e-4
-"""Joint angles and quaternion components are rounded to about this."""
 
 
 def _set_pose(
@@ -300,7 +300,6 @@ class ConsoleScene:
         self.field_lines_settings = field_lines.FieldLineSettings()
         self.show_field_lines = True
         self.show_forces = True
-        self._last_q: np.ndarray | None = None
 
         scene = server.scene
         scene.set_up_direction("+z")
@@ -316,12 +315,11 @@ class ConsoleScene:
         self._add_environment()
         self._stomach_nodes: list | None = None  # built the first time the stomach is shown
         self.shown_scene = Scene.TANK
-        self.urdf = ViserUrdf(
-            server, urdf if urdf is not None else load_urdf(params), root_node_name="/arm"
-        )
+        self.arm = ArmView(server, params, load_urdf, urdf)
         self._add_magnet()
         self._add_capsules()
         self._add_forces()
+        self.drill_target = DrillTargetView(server)
         n = self.field_lines_settings.n_segments
         self.field_lines = scene.add_line_segments(
             "/field_lines",
@@ -652,16 +650,14 @@ class ConsoleScene:
         """
         if s.scene != self.shown_scene:
             self.show_scene(s.scene)
-        q = np.asarray(s.q)
-        if self._last_q is None or np.abs(q - self._last_q).max() > ANGLE_QUANTUM_RAD:
-            self.urdf.update_cfg(q)
-            self._last_q = q
+        self.arm.update(s)
         _set_pose(self.magnet, s.magnet_position, s.magnet_dipole)
         _set_pose_wxyz(self.capsule, s.capsule_position, s.capsule_orientation)
         _set_pose(self.estimate, s.capsule_position_estimate, s.capsule_heading_estimate)
         self._update_gizmo(s)
         self._update_forces(s)
         self._update_field_lines(s)
+        self.drill_target.update(s.drill)
 
     def _update_forces(self, s: proto.State) -> None:
         self.forces.visible = self.show_forces

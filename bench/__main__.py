@@ -1,11 +1,14 @@
-"""``python -m bench [--json] [--markdown] [--readme FILE] [--only GROUP ...]``: the project's
+"""``python -m bench [--json] [--markdown] [--docs [FILE]] [--only GROUP ...]``: the project's
 figures, measured here and now.
 
-Each group (physics, control, anatomy, server, ui, camera) reports its keys (``KEYS`` of its
-module, with what each measures), or null with the reason in ``<group>_error`` when it failed:
-one group never takes the others down. ``--markdown`` prints the performance table (the figures
-with the machine, its load and the date); ``--readme FILE`` writes that table into FILE between
-the markers :data:`BEGIN` and :data:`END` (the README's one table of figures).
+Each group (physics, hotpaths, control, gate, anatomy, server, ui, camera, exam, recording,
+gamepad, teleop, training, arms) reports its keys (``KEYS`` of its module, with what each measures),
+or null with the reason in ``<group>_error`` when it failed: one group never takes the others
+down.
+``--markdown`` prints the performance table (the figures with the machine, its load and the
+date); ``--docs`` writes that table into the documentation's performance page,
+:data:`PERFORMANCE_PAGE` (the project's one table of figures), between the markers
+:data:`BEGIN` and :data:`END`; ``--docs FILE`` into another file's markers.
 """
 
 from __future__ import annotations
@@ -20,10 +23,26 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from bench import anatomy, camera, control, exam, gate, physics, server, ui
+from bench import (
+    anatomy,
+    arms,
+    camera,
+    control,
+    exam,
+    gamepad,
+    gate,
+    hotpaths,
+    physics,
+    recording,
+    server,
+    teleop,
+    training,
+    ui,
+)
 
 GROUPS: dict[str, ModuleType] = {
     "physics": physics,
+    "hotpaths": hotpaths,
     "control": control,
     "gate": gate,
     "anatomy": anatomy,
@@ -31,9 +50,16 @@ GROUPS: dict[str, ModuleType] = {
     "ui": ui,
     "camera": camera,
     "exam": exam,
+    "recording": recording,
+    "gamepad": gamepad,
+    "teleop": teleop,
+    "training": training,
+    "arms": arms,
 }
 BEGIN = "<!-- bench:begin -->"
 END = "<!-- bench:end -->"
+PERFORMANCE_PAGE = Path(__file__).resolve().parent.parent / "docs" / "performance.md"
+"""The page that holds the table (``--docs`` without a file)."""
 
 
 def run_group(name: str, module: ModuleType) -> dict[str, Any]:
@@ -90,12 +116,12 @@ def markdown(figures: dict[str, Any]) -> str:
         f"Python {figures['python']}); 1-minute load average {figures['load_before']} before, "
         f"{figures['load_after']} after"
         + (" (above the core count: other processes competed for the machine)" if busy else "")
-        + ". `python -m bench --readme README.md` regenerates this table."
+        + ". `python -m bench --docs` regenerates this table."
     )
     return "\n".join(lines)
 
 
-def write_readme(path: Path, table: str) -> None:
+def write_table(path: Path, table: str) -> None:
     """Replace what lies between :data:`BEGIN` and :data:`END` in ``path`` by ``table``."""
     text = path.read_text()
     start, end = text.find(BEGIN), text.find(END)
@@ -116,7 +142,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__.split("\n")[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--markdown", action="store_true", help="print the performance table")
-    parser.add_argument("--readme", type=Path, help="write the table into this file's markers")
+    parser.add_argument(
+        "--docs",
+        type=Path,
+        nargs="?",
+        const=PERFORMANCE_PAGE,
+        metavar="FILE",
+        help="write the table into the performance page's markers (or FILE's)",
+    )
     parser.add_argument("--only", nargs="+", choices=sorted(GROUPS), help="run these groups only")
     args = parser.parse_args(argv)
     figures: dict[str, Any] = {
@@ -128,8 +161,8 @@ def main(argv: list[str] | None = None) -> int:
         figures.update(run_group(name, GROUPS[name]))
     figures["load_after"] = load_average()
     table = markdown(figures)
-    if args.readme is not None:
-        write_readme(args.readme, table)
+    if args.docs is not None:
+        write_table(args.docs, table)
     if args.json:
         print(json.dumps(figures))
     elif args.markdown:

@@ -22,13 +22,13 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 import zenoh
 
+from bench.backend import BenchBackend
 from bench.timing import free_port, percentile
 from server import protocol as proto
 from server.zenoh_config import backend_config, client_config
@@ -158,17 +158,14 @@ KEYS = {
 def run() -> dict[str, object]:
     """Every key of :data:`KEYS`; a phase that fails leaves its keys null and says why in
     ``server_error`` (the other phases still report)."""
+    with BenchBackend("server") as backend:
+        return _measure(backend)
+
+
+def _measure(backend: BenchBackend) -> dict[str, object]:
     out: dict[str, object] = dict.fromkeys(KEYS)
     errors: list[str] = []
-    port = free_port()
-    log = tempfile.NamedTemporaryFile(  # noqa: SIM115 - the backend writes it until the end
-        prefix="bench-server-", suffix=".log", delete=False
-    )
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    backend = subprocess.Popen(
-        [sys.executable, "-m", "server", "--port", str(port), "--log-level", "WARNING"],
-        cwd=ROOT, stdout=log, stderr=log, env=env,
-    )  # fmt: skip
+    port = backend.port
     session = zenoh.open(client_config(port))
     counter = [0]
     last: list[proto.State | None] = [None]
@@ -190,8 +187,8 @@ def run() -> dict[str, object]:
         subscriber = session.declare_subscriber(proto.KEY_STATE, on_state)
         deadline = time.monotonic() + 90.0
         while counter[0] == 0:
-            if time.monotonic() > deadline or backend.poll() is not None:
-                raise RuntimeError(f"the backend did not start; see {log.name}")
+            if time.monotonic() > deadline or not backend.alive():
+                raise RuntimeError(f"the backend did not start; see {backend.log_name}")
             time.sleep(0.05)
         take = json.dumps({"client": CLIENT, "action": "take"}).encode()
         _, reply = _round_trip_ms(session, proto.cmd_key("lease"), take)
@@ -225,11 +222,7 @@ def run() -> dict[str, object]:
         failed = True
     finally:
         session.close()
-        backend.terminate()
-        backend.wait(10)
-        log.close()
-        if not failed:
-            os.unlink(log.name)
+        backend.keep_log = failed
     if errors:
         out["server_error"] = "; ".join(errors)
     return out

@@ -16,6 +16,13 @@ measures inside the page, so that Playwright's own round trips do not count:
   count with the 3D canvas hidden: what the console delivers when the browser's WebGL
   (software-rendered here) is not the limit.
 
+- ``mouse_click_to_target_ms_p50`` (p90 too): a real mouse click (Playwright's ``page.mouse``,
+  through the browser's input pipeline, which waits on the page's frames) on the drive pad's
+  ``Up`` / ``Down`` in the camera layout (the 3D view hidden, as an operator drives by camera)
+  → the target changing on ``magcap/state`` at the bench's own subscriber (its arrival time),
+  timed from just before the click. Target ≤ 250 ms in headless Chromium's software rendering.
+  ``mouse_click_to_target_ms_p50_3d`` is the same click with the 3D view shown, for comparison.
+
 Without Chromium or Playwright the figures are None and ``ui_skipped`` says why.
 """
 
@@ -95,7 +102,13 @@ KEYS = {
     "ui_state_hz": "distinct states of new content the page applies per second [Hz]",
     "ui_backend_state_hz": "state of new content the backend published meanwhile [Hz]",
     "ui_state_hz_no_webgl": "ui_state_hz with the 3D canvas hidden [Hz]",
+    "mouse_click_to_target_ms_p50": "real mouse click on a drive pad button, camera layout, "
+    "to the new target at a magcap/state subscriber [ms]",
+    "mouse_click_to_target_ms_p90": "the same, 90th percentile [ms]",
+    "mouse_click_to_target_ms_p50_3d": "the same click with the 3D view shown [ms]",
 }
+MOUSE_SAMPLES = 9
+MOUSE_WAIT_S = 5.0
 
 
 def _skipped(reason: str) -> dict[str, Any]:
@@ -183,6 +196,19 @@ def _measure(h: Any, browser: Any, stack: Any) -> dict[str, Any]:
         out["jog_to_state_ms_p90"] = round(latencies[int(0.9 * (len(latencies) - 1))], 1)
 
     try:
+        out["mouse_click_to_target_ms_p50_3d"] = _p(_mouse_clicks(h, page, stack, 5), 50)
+        h.button(page, "Drive by camera").click(force=True)
+        h.button(page, "Show 3D view").wait_for()
+        page.wait_for_timeout(1000)
+        clicks = _mouse_clicks(h, page, stack, MOUSE_SAMPLES)
+        out["mouse_click_to_target_ms_p50"] = _p(clicks, 50)
+        out["mouse_click_to_target_ms_p90"] = _p(clicks, 90)
+        h.button(page, "Show 3D view").click(force=True)
+        h.button(page, "Drive by camera").wait_for()
+    except Exception as exc:  # noqa: BLE001
+        errors.append(f"mouse click: {type(exc).__name__}: {exc}")
+
+    try:
         page.evaluate(
             "() => document.querySelectorAll('canvas').forEach(c => c.style.display = 'none')"
         )
@@ -192,6 +218,34 @@ def _measure(h: Any, browser: Any, stack: Any) -> dict[str, Any]:
         errors.append(f"rate without WebGL: {type(exc).__name__}: {exc}")
     if errors:
         out["ui_error"] = "; ".join(errors)
+    return out
+
+
+def _p(samples: list[float], q: int) -> float | None:
+    if len(samples) < 3:
+        return None
+    samples = sorted(samples)
+    if q == 50:
+        return round(statistics.median(samples), 1)
+    return round(samples[int(q / 100 * (len(samples) - 1))], 1)
+
+
+def _mouse_clicks(h: Any, page: Any, stack: Any, n: int) -> list[float]:
+    """``n`` real mouse clicks on Up / Down (alternating: the capsule stays put on average);
+    each one's ms from just before the click to the target's change at the probe."""
+    out = []
+    for k in range(n):
+        x, y = h.center(h.button(page, "Up" if k % 2 == 0 else "Down"))
+        page.mouse.move(x, y)
+        page.wait_for_timeout(300)
+        t0 = time.monotonic()
+        page.mouse.click(x, y)
+        end = t0 + MOUSE_WAIT_S
+        while not (moves := stack.probe.target_moves(t0)) and time.monotonic() < end:
+            time.sleep(0.002)
+        if moves:
+            out.append(1e3 * (moves[0][0] - t0))
+        page.wait_for_timeout(600)  # the capsule follows; the next click starts from rest
     return out
 
 

@@ -9,6 +9,8 @@
 - one queryable on ``magcap/cmd/**``: each query is judged by :class:`CommandHandler` in the
   Zenoh callback thread and answered before the callback returns (``with query``), the event
   published after the reply so that it never delays the acknowledgement;
+- a queryable on ``magcap/training/attempts``: a trainee's attempts from the records file
+  (:mod:`server.training_query`), for consoles on any machine;
 - a liveliness subscriber on ``magcap/alive/client/*`` (with history), feeding the lease;
 - the camera relay: what the camera node publishes on ``magcap/node/*`` is put again on
   ``magcap/camera`` / ``magcap/coverage`` (:data:`server.protocol.CAMERA_RELAY`).
@@ -21,21 +23,26 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
 from server import protocol as proto
+from server import training_query
 from server.commands import CommandHandler
 from server.deadman import DeadMan
+from server.drill_control import DrillControl
 from server.lease import LeaseManager
 from server.loop import ControlLoop, Pacing
 from server.preset_factory import PresetFactory
 from server.ratelimit import ClientRateLimiter, RateLimits
-from server.recorder import RECORDED_KEYS, Recorder, paced, read_recording
+from server.recorder import RECORDED_KEYS, MessageSink, paced
+from server.recordings import load_recording
 from server.simlock import SimLock
 from sim.simulation import Simulation
+from sim.training.records import default_db_path
 
 log = logging.getLogger(__name__)
 
@@ -77,17 +84,23 @@ class Backend:
         pacing: Pacing,
         *,
         limits: RateLimits | None = None,
-        record: str | Path | None = None,
+        sinks: Sequence[MessageSink] = (),
         starting: Any = None,
+        drills: DrillControl | None = None,
     ) -> None:
         """``session``: opened by the caller (see :func:`open_announcing`); ``starting``: the
-        ``magcap/alive/starting`` token it declared, undeclared here once the backend serves."""
+        ``magcap/alive/starting`` token it declared, undeclared here once the backend serves;
+        ``sinks``: recordings and live views, handed every message published and every command
+        received (closed with the backend); ``drills``: the training drills (``--drill``'s, and
+        those clients start), advanced every tick (closed with the backend); by default none
+        runs until a client starts one, its attempts going to the default records file."""
         self.sim = sim
         self.lock = SimLock()
         self.lease = LeaseManager()
         self.deadman = DeadMan()
         self.presets = PresetFactory(sim.params)
-        self.recorder = Recorder(record) if record is not None else None
+        self.sinks = list(sinks)
+        self.drills = drills or DrillControl(sim, default_db_path())
         self.handler = CommandHandler(
             sim,
             self.lock,
@@ -96,6 +109,7 @@ class Backend:
             ClientRateLimiter(limits),
             self.presets,
             w_now=self._latest_w,
+            drills=self.drills,
         )
         self.loop = ControlLoop(
             sim,
@@ -103,9 +117,10 @@ class Backend:
             pacing,
             publish_state=self._publish_state,
             publish_events=self._publish_events,
-            before_tick=self.handler.before_tick,  # held jogs repeat, finished presets stop
+            before_tick=self._before_tick,
             lease_holder=lambda: self.lease.holder,
             exam_status=self.handler.exam.status,
+            drill_status=self.drills.status,
         )
         self._stop = threading.Event()
         self.session = session
@@ -126,6 +141,7 @@ class Backend:
         self.presets.warm_up_in_background()
         self._warm_up()
         self.handler.exam.warm_up_in_background()  # after the kernels: it competes for the GIL
+        self.drills.warm_up_in_background()
         liveliness = self.session.liveliness()
         self._declared = [
             liveliness.declare_subscriber(
@@ -133,6 +149,7 @@ class Backend:
             ),
             self.session.declare_queryable(proto.KEY_CMD_ALL, self._on_query),
             self.session.declare_subscriber(proto.KEY_CAMERA_NODE_ALL, self._on_camera_node),
+            self.session.declare_queryable(proto.KEY_TRAINING_ATTEMPTS, self._on_attempts_query),
             liveliness.declare_token(proto.KEY_ALIVE_SIM),
         ]
         if self._starting is not None:
@@ -160,8 +177,22 @@ class Backend:
         try:
             self.session.close()
         finally:
-            if self.recorder is not None:
-                self.recorder.close()
+            try:
+                self.drills.close()
+            except Exception:
+                log.warning("closing the drill's records failed", exc_info=True)
+            for sink in self.sinks:
+                try:
+                    sink.close()
+                except Exception:
+                    log.warning("closing a recording failed", exc_info=True)
+
+    def _before_tick(self) -> list[proto.Event]:
+        """At each period's start (under the lock): held jogs repeat, finished presets stop
+        (the handler), then the drill advances on the state the period starts from."""
+        events = self.handler.before_tick()
+        self.drills.tick(self.lease.holder)
+        return events
 
     def _latest_w(self) -> float | None:
         latest = self.loop.latest
@@ -177,6 +208,10 @@ class Backend:
 
     def _on_query(self, query: zenoh.Query) -> None:
         try:
+            if self.sinks:
+                received = b"" if query.payload is None else query.payload.to_bytes()
+                for sink in self.sinks:
+                    sink.record_command(str(query.key_expr), received)
             with query:  # the reply is final when the query is dropped: right here
                 outcome = self.handler.handle(str(query.key_expr), query.payload)
                 payload = proto.encode(outcome.reply)
@@ -188,12 +223,31 @@ class Backend:
         except Exception:
             log.warning("could not answer a query on %s", query.key_expr, exc_info=True)
 
+    def _on_attempts_query(self, query: zenoh.Query) -> None:
+        """A trainee's attempts from the records file (:mod:`server.training_query`)."""
+        try:
+            with query:
+                limiter = self.handler.limiter
+                reply = training_query.answer(
+                    query.payload, self.drills.db_path, lambda c: limiter.allow(f"query:{c}")
+                )
+                query.reply(query.key_expr, proto.encode(reply))
+        except Exception:
+            log.warning("could not answer a query on %s", query.key_expr, exc_info=True)
+
     def _on_camera_node(self, sample: zenoh.Sample) -> None:
         """Relay a camera node sample to its public key (payload and attachment unchanged)."""
         try:
-            publisher = self._relay_pubs.get(str(sample.key_expr))
+            key = str(sample.key_expr)
+            publisher = self._relay_pubs.get(key)
             if publisher is not None:
                 publisher.put(sample.payload, attachment=sample.attachment)
+                if self.sinks:
+                    attachment = sample.attachment
+                    extra = None if attachment is None else attachment.to_bytes()
+                    payload = sample.payload.to_bytes()
+                    for sink in self.sinks:
+                        sink.record(proto.CAMERA_RELAY[key], payload, extra)
         except Exception:
             log.warning("relaying %s failed", sample.key_expr, exc_info=True)
 
@@ -217,8 +271,8 @@ class Backend:
     def _publish_state(self, state: proto.State) -> None:
         payload = proto.encode(state)
         self._state_pub.put(payload)
-        if self.recorder is not None:
-            self.recorder.record(proto.KEY_STATE, payload)
+        for sink in self.sinks:
+            sink.record(proto.KEY_STATE, payload)
 
     def _publish_preview(self, preview: proto.GatePreview) -> None:
         try:
@@ -227,14 +281,15 @@ class Backend:
             log.warning("publishing the gate preview failed", exc_info=True)
 
     def _publish_events(self, events: list[proto.Event]) -> None:
+        self.drills.note_events(events)
         for event in events:
             payload = proto.encode(event)
             try:
                 self._event_pub.put(payload)
             except Exception:
                 log.warning("publishing an event failed", exc_info=True)
-            if self.recorder is not None:
-                self.recorder.record(proto.KEY_EVENTS, payload)
+            for sink in self.sinks:
+                sink.record(proto.KEY_EVENTS, payload)
 
 
 def run_replay(
@@ -245,15 +300,17 @@ def run_replay(
     *,
     wait_for_subscriber: bool = True,
 ) -> int:
-    """Publish a recording again at its pace; the number of messages published.
+    """Publish a recording (JSON lines or MCAP) again at its pace; the number of messages
+    published.
 
     With ``wait_for_subscriber`` the replay starts when a subscriber to ``magcap/state`` is
     connected (a console started after the replay would otherwise miss its beginning).
 
     Raises:
-        RecordingError: The file is missing or damaged (checked before anything is published).
+        RecordingError: The file is missing or damaged, or a ``.mcap`` file is not MCAP
+            (checked before anything is published).
     """
-    messages = read_recording(path)
+    messages = load_recording(path)
     reason = f"replaying the recording {Path(path).name}: commands are not accepted"
 
     def on_query(query: zenoh.Query) -> None:

@@ -47,10 +47,21 @@ from sim.camera import (
     encode_jpeg,
     visible_faces,
 )
+from sim.camera.beacons import Beacon
 from sim.errors import MagcapError
 from sim.scene import Scene
+from sim.training.drills import COMPASS_TOLERANCE_M, DrillName
 
 log = logging.getLogger("server.camera")
+
+
+def compass_beacons(drill: proto.DrillStatus | None) -> tuple[Beacon, ...]:
+    """The compass drill's current point as the camera draws it, or none (another drill, or
+    done): a sphere the size of the reach tolerance."""
+    if drill is None or drill.name != DrillName.COMPASS or drill.target_position is None:
+        return ()
+    return (Beacon(np.asarray(drill.target_position), COMPASS_TOLERANCE_M),)
+
 
 NICENESS = 5
 """The node lowers its scheduling priority by this much: on a busy machine the control loop
@@ -110,6 +121,7 @@ class CameraNode:
         self._last_t = -np.inf
         self._reset_pending = threading.Event()
         self._exam_started_t: float | None = None
+        self._decals_seed: int | None = None
         self._session = session
         self._camera_pub = session.declare_publisher(proto.KEY_CAMERA_NODE_CAMERA)
         self._coverage_pub = session.declare_publisher(proto.KEY_CAMERA_NODE_COVERAGE)
@@ -167,6 +179,7 @@ class CameraNode:
                 self._publish_coverage(state.t)
             return False
         self._last_rendered_seq, self._last_t = state.seq, state.t
+        self._follow_drill(state.drill)
         if self._exam_started_t is None:
             self._exam_started_t = state.t
         start = time.perf_counter()
@@ -199,6 +212,29 @@ class CameraNode:
         if report:
             self._publish_coverage(state.t)
         return True
+
+    def _follow_drill(self, drill: proto.DrillStatus | None) -> None:
+        """The numbers drill's markers painted on the wall (:mod:`sim.camera.decals`) while it
+        runs in the stomach: the same seed places the same markers as the backend's drill. The
+        compass drill's current point drawn as a beacon in the fluid (:mod:`sim.camera.beacons`),
+        its radius the reach tolerance."""
+        self.renderer.beacons = compass_beacons(drill)
+        seed = None
+        if drill is not None and drill.name == "numbers" and self.scene_name is Scene.STOMACH:
+            seed = drill.seed
+        if seed == self._decals_seed:
+            return
+        self._decals_seed = seed
+        if seed is None:
+            self.renderer.decals = ()
+            return
+        from sim.params import load_params
+        from sim.training.drills import make_drill
+        from sim.training.markers import marker_decals
+
+        drill_ = make_drill(drill.name, seed, load_params(), np.zeros(3))
+        self.renderer.decals = marker_decals(drill_.markers)
+        log.info("numbers drill, seed %d: %d markers on the wall", seed, len(drill_.markers))
 
     def _publish_coverage(self, t: float) -> None:
         started = t if self._exam_started_t is None else self._exam_started_t

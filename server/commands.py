@@ -44,14 +44,15 @@ import msgspec
 import numpy as np
 
 from server import protocol as proto
-from server.deadman import DeadMan
+from server.deadman import DeadMan, HeldTwist
+from server.drill_control import DrillControl, DrillStartError
 from server.exam_driver import ExamDriver, ExamUnavailableError
 from server.lease import LeaseLoss, LeaseManager
 from server.preset_factory import PresetFactory, UnknownPresetError
 from server.protocol import CommandName, Event, ProtocolError, RejectCode, Reply
 from server.ratelimit import ClientRateLimiter
 from server.simlock import SimLock
-from sim.errors import InvalidInputError, OutOfRangeError
+from sim.errors import InvalidInputError, OutOfRangeError, ShapeError
 from sim.gate import GateCode, GateDecision, GateNotice
 from sim.plant.fields import FieldModel
 from sim.scenario.maneuvers import ManeuverName
@@ -105,6 +106,7 @@ class CommandHandler:
         *,
         w_now: Callable[[], float | None] = lambda: None,
         exam: ExamDriver | None = None,
+        drills: DrillControl | None = None,
     ) -> None:
         self.sim = sim
         self.lock = lock
@@ -113,6 +115,8 @@ class CommandHandler:
         self.limiter = limiter
         self.presets = presets
         self.exam = exam or ExamDriver(sim)
+        self.drills = drills
+        """The training drills (None: this handler refuses ``drill`` commands)."""
         self._w_now = w_now
         self._counts: Counter[str] = Counter()
         self._counts_lock = threading.Lock()
@@ -126,6 +130,8 @@ class CommandHandler:
             CommandName.CONFIG: self._config,
             CommandName.LEASE: self._lease,
             CommandName.PREVIEW: self._preview,
+            CommandName.TWIST: self._twist,
+            CommandName.DRILL: self._drill,
         }
         self.preview_request: proto.PreviewCommand | None = None
         """The latest preview command of the holder (frame and steps the preview evaluates)."""
@@ -262,6 +268,49 @@ class CommandHandler:
                 self.deadman.start(cmd, decision.w_now, decision.w_predicted)
         return self._from_gate(cmd.seq, decision)
 
+    def _twist(self, cmd: proto.TwistCommand) -> Reply:
+        """Drive (or refresh, or stop with a zero twist) rate control; see ``TwistCommand``.
+
+        The first twist of a drive applies its first increment at once (the operator's
+        latency), later ones only refresh the velocities the loop integrates at each tick."""
+        if bad := self._not_holder(cmd, gated=True):
+            return bad
+        with self.lock.command():
+            if bad := self._not_holder(cmd, gated=True):
+                return bad
+            held = self.deadman.active
+            driving = isinstance(held, HeldTwist) and held.client == cmd.client
+            if driving and cmd.seq <= held.seq:
+                return Reply.reject(
+                    cmd.seq,
+                    RejectCode.STALE,
+                    f"twist seq {cmd.seq} is not newer than the driving twist's {held.seq}",
+                )
+            if not (any(cmd.linear) or any(cmd.angular)):  # a zero twist: stop now
+                if driving:
+                    self.deadman.cancel()
+                self.sim.end_twist()
+                return Reply.accept(cmd.seq, w_now=_finite(self._w_now()))
+            if driving and self.deadman.due() is held:
+                self.deadman.twist(cmd)
+                return Reply.accept(
+                    cmd.seq, w_now=_finite(self._w_now()), w_hold=_finite(self.sim.w_hold)
+                )
+            self.deadman.cancel()  # a held jog, or an expired twist: a new intent
+            if self._exam_playing():
+                self.exam.take_over()
+            if bad := self._motion_blocked(cmd.seq):
+                return bad
+            self.deadman.twist(cmd)
+            step = self.sim.gate_twist(cmd.frame, np.array(cmd.linear), np.array(cmd.angular))
+        decision = step.decision or step.refusal
+        w = {} if decision is None else {
+            "w_now": _finite(decision.w_now),
+            "w_predicted": _finite(decision.w_predicted),
+            "w_hold": _finite(decision.w_hold),
+        }  # fmt: skip
+        return Reply.accept(cmd.seq, **w)
+
     def _target(self, cmd: proto.TargetCommand) -> Reply:
         if bad := self._not_holder(cmd, gated=True):
             return bad
@@ -353,6 +402,58 @@ class CommandHandler:
                 sim.stop_preset()
         return Reply.accept(cmd.seq)
 
+    def _drill(self, cmd: proto.DrillCommand) -> Reply:
+        """Start a drill from home (gated like a preset's start and a reset), or abort the
+        running attempt; see ``DrillCommand``."""
+        if bad := self._not_holder(cmd):
+            return bad
+        drills = self.drills
+        if drills is None:
+            return Reply.reject(
+                cmd.seq, RejectCode.RECORDS_UNAVAILABLE, "this backend runs no training drills"
+            )
+        if cmd.action is proto.DrillAction.ABORT:
+            with self.lock.command():
+                if bad := self._not_holder(cmd):
+                    return bad
+                if not drills.abort():
+                    return Reply.reject(cmd.seq, RejectCode.NO_DRILL, "no drill attempt is running")
+            return Reply.accept(cmd.seq)
+        if drills.running:  # cheap refusal first; checked again under the lock
+            return self._drill_active(cmd.seq)
+        try:  # outside the lock: the drill is built and the records file opened
+            runner = drills.prepare(cmd.name or "", cmd.trainee or "", cmd.seed)
+        except DrillStartError as refused:
+            return Reply.reject(cmd.seq, refused.code, refused.reason)
+        installed = False
+        try:
+            with self.lock.command():
+                if bad := self._not_holder(cmd):
+                    return bad
+                if drills.running:
+                    return self._drill_active(cmd.seq)
+                if bad := self._motion_blocked(cmd.seq, gated=False):
+                    return bad
+                self.deadman.cancel()
+                self.exam.stop()
+                decision = self.sim.go_home()  # reset's gated way: every drill starts at home
+                if not decision.accepted:
+                    reply = self._from_gate(cmd.seq, decision)
+                    why = f"the drill starts at home, and no way home passes: {reply.reason}"
+                    return msgspec.structs.replace(reply, reason=why[: proto.MAX_REASON_CHARS])
+                drills.install(runner)
+                installed = True
+        finally:
+            if not installed:
+                runner.close()
+        return self._from_gate(cmd.seq, decision)
+
+    @staticmethod
+    def _drill_active(seq: int) -> Reply:
+        return Reply.reject(
+            seq, RejectCode.DRILL_ACTIVE, "a drill attempt is running: abort it first"
+        )
+
     def _estop(self, cmd: proto.EstopCommand) -> Reply:
         # Any client may stop the arm: stopping must never wait for a lease.
         with self.lock.command():
@@ -416,6 +517,9 @@ class CommandHandler:
             changes["sensor"] = replace(cfg.sensor, **sensor)
         controller = {}
         if cmd.weights is not None:
+            n = self.sim.arm.n_joints
+            if len(cmd.weights) != n:
+                raise ShapeError("weights", list(cmd.weights), f"{n} weights, one per joint")
             controller["weights"] = tuple(float(x) for x in cmd.weights)
         if cmd.r is not None:
             controller["r_rad_s"] = float(cmd.r)
@@ -428,6 +532,13 @@ class CommandHandler:
             changes["controller"] = ctl
         if cmd.field_model is not None:
             changes["field_model"] = FieldModel(cmd.field_model.value)
+        speeds = {}
+        if cmd.max_linear_speed is not None:
+            speeds["linear_m_s"] = float(cmd.max_linear_speed)
+        if cmd.max_angular_speed is not None:
+            speeds["angular_rad_s"] = float(cmd.max_angular_speed)
+        if speeds:
+            changes["teleop"] = replace(cfg.teleop, **speeds)
         return changes
 
     def _threshold(self, value: float) -> float:
@@ -538,15 +649,26 @@ class CommandHandler:
             if (preview := self.gate_preview()) is not None:
                 self.publish_preview(preview)
         held = self.deadman.due()
+        if not isinstance(held, HeldTwist):
+            sim.end_twist()  # a twist ended (expired, cancelled, replaced): its motion stops
         if held is None:
             return events
         if self.lease.holder != held.client:
             self.deadman.cancel()
+            sim.end_twist()
             return events
+        name = CommandName.TWIST if isinstance(held, HeldTwist) else CommandName.JOG
         if bad := self._motion_blocked(held.seq, gated=False):
             self.deadman.cancel()
-            reply = msgspec.structs.replace(bad, reason=f"held jog stopped: {bad.reason}")
-            events.append(Event.of(sim.t_s, CommandName.JOG, held.client, reply))
+            sim.end_twist()
+            reply = msgspec.structs.replace(bad, reason=f"held {name} stopped: {bad.reason}")
+            events.append(Event.of(sim.t_s, name, held.client, reply))
+            return events
+        if isinstance(held, HeldTwist):
+            if held.skip_tick:  # its first increment went out as it arrived, this period
+                held.skip_tick = False
+            else:
+                sim.gate_twist(held.frame, np.array(held.linear), np.array(held.angular))
             return events
         decision = sim.gate_jog(held.kind.value, held.frame.value, np.array(held.delta))
         held.w_now, held.w_predicted = decision.w_now, decision.w_predicted

@@ -1,4 +1,9 @@
-"""Held jogs and their dead-man: a held jog repeats each control tick until its refreshes stop.
+"""Held motions and their dead-man: a held jog repeats, a twist drives, each control tick until
+its refreshes stop.
+
+A twist (``magcap/cmd/twist``) is held the same way: each refresh replaces its velocities (a
+joystick's axes change continuously), and it drives the target at every control tick until no
+refresh has arrived for :data:`DEADMAN_S`.
 
 A console holding a jog key sends the jog with ``hold: true`` and re-sends it every
 :data:`server.protocol.HOLD_REFRESH_S` (0.1 s) while the key is down. The first such jog is gated
@@ -20,7 +25,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from server.protocol import HOLD_TIMEOUT_S, JogCommand, JogFrame, JogKind, Vec3
+from server.protocol import HOLD_TIMEOUT_S, JogCommand, JogFrame, JogKind, TwistCommand, Vec3
 
 DEADMAN_MARGIN_S = 0.05
 """Part of the protocol's hold timeout kept for the last tick and its publication [s]."""
@@ -60,20 +65,43 @@ class HeldJog:
         )
 
 
+@dataclass
+class HeldTwist:
+    """The active twist.
+
+    Attributes:
+        client: The holder that sent it.
+        frame, linear, angular: The latest refresh's twist (m/s, rad/s).
+        seq: ``seq`` of the latest refresh.
+        refreshed_s: Monotonic wall time of the latest refresh [s].
+        skip_tick: The twist's first increment was applied as it arrived: the next tick, in the
+            same control period, applies none.
+    """
+
+    client: str
+    frame: JogFrame
+    linear: Vec3
+    angular: Vec3
+    seq: int
+    refreshed_s: float
+    skip_tick: bool = True
+
+
 class DeadMan:
-    """The one active held jog (only the lease holder can have one), with its timeout."""
+    """The one active held motion, a jog or a twist (only the lease holder can have one), with
+    its timeout."""
 
     def __init__(
         self, timeout_s: float = DEADMAN_S, clock: Callable[[], float] = time.monotonic
     ) -> None:
         self.timeout_s = timeout_s
         self._clock = clock
-        self.active: HeldJog | None = None
+        self.active: HeldJog | HeldTwist | None = None
 
     def refresh(self, cmd: JogCommand) -> HeldJog | None:
         """Extend the active hold when ``cmd`` repeats it; None when it does not."""
         held = self.active
-        if held is not None and held.same_jog(cmd) and not self._expired(held):
+        if isinstance(held, HeldJog) and held.same_jog(cmd) and not self._expired(held):
             held.refreshed_s = self._clock()
             held.seq = cmd.seq
             return held
@@ -93,7 +121,19 @@ class DeadMan:
         )
         return self.active
 
-    def due(self) -> HeldJog | None:
+    def twist(self, cmd: TwistCommand) -> HeldTwist:
+        """Start the twist ``cmd``, or refresh the active one with its velocities."""
+        held = self.active
+        if isinstance(held, HeldTwist) and held.client == cmd.client and not self._expired(held):
+            held.frame, held.linear, held.angular = cmd.frame, cmd.linear, cmd.angular
+            held.seq, held.refreshed_s = cmd.seq, self._clock()
+            return held
+        self.active = HeldTwist(
+            cmd.client, cmd.frame, cmd.linear, cmd.angular, cmd.seq, self._clock()
+        )
+        return self.active
+
+    def due(self) -> HeldJog | HeldTwist | None:
         """The hold to repeat at this tick; drops (and returns None for) an expired one."""
         held = self.active
         if held is not None and self._expired(held):
@@ -101,7 +141,7 @@ class DeadMan:
             return None
         return held
 
-    def cancel(self, client: str | None = None) -> HeldJog | None:
+    def cancel(self, client: str | None = None) -> HeldJog | HeldTwist | None:
         """End the active hold (only ``client``'s when given); the hold ended, if any."""
         held = self.active
         if held is not None and (client is None or held.client == client):
@@ -109,5 +149,5 @@ class DeadMan:
             return held
         return None
 
-    def _expired(self, held: HeldJog) -> bool:
+    def _expired(self, held: HeldJog | HeldTwist) -> bool:
         return self._clock() - held.refreshed_s > self.timeout_s

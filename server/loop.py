@@ -128,6 +128,7 @@ class ControlLoop:
         before_tick: Callable[[], list[proto.Event]] = list,
         lease_holder: Callable[[], str | None] = lambda: None,
         exam_status: Callable[[], proto.ExamStatus | None] = lambda: None,
+        drill_status: Callable[[], proto.DrillStatus | None] = lambda: None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
@@ -139,6 +140,7 @@ class ControlLoop:
         self._before_tick = before_tick
         self._lease_holder = lease_holder
         self._exam_status = exam_status  # called under the lock, with the state's snapshot
+        self._drill_status = drill_status
         self._clock = clock
         self._sleep = sleep
         self.stats = LoopStats()
@@ -250,6 +252,7 @@ class ControlLoop:
                     sim_speed=speed,
                     lease=self._lease_holder(),
                     exam=self._exam_status(),
+                    drill=self._drill_status(),
                 )
             except Exception:
                 self._seq -= 1  # nothing published under this number

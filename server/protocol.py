@@ -50,6 +50,9 @@ from sim.plant.field_model import FieldModel
 from sim.scenario.exam.phase import ExamPhase
 from sim.scenario.presets import PresetState
 from sim.scene import Scene
+from sim.teleop import ANGULAR_SPEED_RANGE_RAD_S, LINEAR_SPEED_RANGE_M_S, LimitedBy
+from sim.training.drills import DrillName
+from sim.training.records import AttemptStatus
 
 # --------------------------------------------------------------------------------------------
 # Key expressions
@@ -80,6 +83,9 @@ other, and consoles connect to the backend only, so what the camera node (anothe
 backend) publishes reaches them through the backend."""
 KEY_GATE_PREVIEW = "magcap/gate/preview"
 """Published :class:`GatePreview`: what the gate would answer to each jog button."""
+KEY_TRAINING_ATTEMPTS = "magcap/training/attempts"
+"""Queryable (the backend): a trainee's attempts from the records file, :class:`AttemptsQuery`
+in, :class:`AttemptsReply` out. Not a command: it moves nothing and needs no lease."""
 KEY_CMD_PREFIX = "magcap/cmd"
 """Command queryables are ``magcap/cmd/<name>``."""
 KEY_CMD_ALL = "magcap/cmd/**"
@@ -110,6 +116,8 @@ class CommandName(StrEnum):
     CONFIG = "config"
     LEASE = "lease"
     PREVIEW = "preview"
+    TWIST = "twist"
+    DRILL = "drill"
 
 
 CMD_KEYS: dict[CommandName, str] = {name: f"{KEY_CMD_PREFIX}/{name.value}" for name in CommandName}
@@ -167,6 +175,10 @@ HOLD_TIMEOUT_S = 0.25
 """A held jog stops when no refresh has arrived for this long [s] (the dead-man)."""
 HOLD_REFRESH_S = 0.1
 """How often [s] a console should re-send a held jog (well inside :data:`HOLD_TIMEOUT_S`)."""
+TWIST_TIMEOUT_S = HOLD_TIMEOUT_S
+"""A twist is valid this long [s]: without a refresh the motion stops (the dead-man)."""
+TWIST_REFRESH_S = 0.05
+"""How often [s] a client re-sends a twist while it drives (20 Hz; at least every 0.1 s)."""
 UNIT_TOLERANCE = 1e-3
 """A commanded unit vector must have a norm within this of 1."""
 
@@ -175,7 +187,13 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 """A unit quaternion (w, x, y, z) (JSON array of 4 numbers), world from body."""
 Vec6 = tuple[float, float, float, float, float, float]
-"""A 6-vector (JSON array of 6 numbers), e.g. joint angles [rad]."""
+"""A 6-vector (JSON array of 6 numbers)."""
+MIN_JOINTS, MAX_JOINTS = 4, 16
+"""The step needs more joints than its three force rows; 16 bounds a payload."""
+Joints = Annotated[tuple[float, ...], msgspec.Meta(min_length=MIN_JOINTS, max_length=MAX_JOINTS)]
+"""One number per joint of the arm, base first (JSON array; 6 for the UR5, 7 for the Panda):
+joint angles [rad], their limits, or the weights of W. ``State.joint_names`` names them; a
+command's list must have as many (the backend checks it against its arm)."""
 
 ClientId = Annotated[
     str, msgspec.Meta(min_length=1, max_length=CLIENT_ID_MAX_LENGTH, pattern=CLIENT_ID_PATTERN)
@@ -221,11 +239,13 @@ CONFIG_RANGES: dict[str, SettingRange] = {
     "r": SettingRange(math.radians(1.0), math.radians(180.0), "rad/s"),
     "heading_damping": SettingRange(0.0, 10.0, ""),
     "heading_noise_std_rad": SettingRange(*HEADING_NOISE_RANGE_RAD, "rad"),
+    "max_linear_speed": SettingRange(*LINEAR_SPEED_RANGE_M_S, "m/s"),
+    "max_angular_speed": SettingRange(*ANGULAR_SPEED_RANGE_RAD_S, "rad/s"),
 }
 """Range of each numeric ``config`` setting. ``w_threshold`` is further held between the
 backend's floor (``--w-threshold-min``) and ceiling (the home pose's w with a margin), both
 published in :class:`State`. r: 1–180 °/s; localization 1–500 Hz; noise <= 10 mm;
-heading noise 0–30°."""
+heading noise 0–30°; twist speed limits 0.5–50 mm/s and 1–90 °/s (defaults 10 mm/s, 30 °/s)."""
 
 
 def vec3(values: Any) -> Vec3:
@@ -253,6 +273,11 @@ def vec6(values: Any) -> Vec6:
     return _vector(values, 6)  # type: ignore[return-value]
 
 
+def joints(values: Any, n: int) -> Joints:
+    """:data:`Joints` of finite Python floats from any ``n``-sequence; raises like :func:`vec3`."""
+    return _vector(values, n)
+
+
 def _vector(values: Any, n: int) -> tuple[float, ...]:
     try:
         items = values.tolist() if hasattr(values, "tolist") else values
@@ -278,6 +303,13 @@ class PresetAction(StrEnum):
     PAUSE = "pause"
     RESUME = "resume"
     STOP = "stop"
+
+
+class DrillAction(StrEnum):
+    """Start or abort a training drill (``magcap/cmd/drill``)."""
+
+    START = "start"
+    ABORT = "abort"
 
 
 class LeaseAction(StrEnum):
@@ -334,6 +366,21 @@ class RejectCode(StrEnum):
     """The backend failed to handle the command (a bug); see ``reason``."""
     GATE_VIOLATION = "gate_violation"
     """The realized w is below the threshold: only motions that raise w (and reset) pass."""
+    STALE = "stale"
+    """A twist whose ``seq`` is not newer than the one driving (late, or replayed): ignored."""
+    UNKNOWN_DRILL = "unknown_drill"
+    """No training drill has that name (:class:`sim.training.drills.DrillName`)."""
+    INVALID_TRAINEE = "invalid_trainee"
+    """A trainee id that is not 1–128 printable characters
+    (:func:`sim.training.records.check_trainee`)."""
+    WRONG_SCENE = "wrong_scene"
+    """The drill runs in another scene than this backend's (``python -m server --scene``)."""
+    DRILL_ACTIVE = "drill_active"
+    """A drill's attempt is running: abort it first."""
+    NO_DRILL = "no_drill"
+    """Abort with no attempt running."""
+    RECORDS_UNAVAILABLE = "records_unavailable"
+    """The trainee records file (``--training-db``) cannot be opened or read."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -461,8 +508,9 @@ class ConfigCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=Tr
     """Localization noise, standard deviation per axis [m], 0 to 0.01."""
     field_model: FieldModel | None = None
     """Field model used as the simulation's truth."""
-    weights: Vec6 | None = None
-    """Diagonal of the weight matrix W of the step's objective (6 numbers, each 1e-3 to 1e3)."""
+    weights: Joints | None = None
+    """Diagonal of the weight matrix W of the step's objective (one number per joint, as
+    many as ``State.q`` has, each 1e-3 to 1e3)."""
     r: float | None = None
     """Bound r of eq. (22) as a rate [rad/s], 1 to 180 °/s: each control tick allows
     ‖W δq‖ ≤ r / control rate."""
@@ -475,6 +523,12 @@ class ConfigCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=Tr
     heading (position-only localization)."""
     heading_noise_std_rad: float | None = None
     """Heading measurement noise, σ per tangent axis [rad], 0 to 0.5236 (30°); 0 = exact."""
+    max_linear_speed: float | None = None
+    """Largest speed a twist drives the target's position at [m/s], 0.0005 to 0.05
+    (default 0.01); faster twists are scaled down to it."""
+    max_angular_speed: float | None = None
+    """Largest rate a twist turns the target's heading at [rad/s], 0.01745 to 1.571 (1–90 °/s,
+    default 30 °/s); faster twists are scaled down to it."""
 
 
 CONFIG_SETTINGS = (
@@ -487,6 +541,8 @@ CONFIG_SETTINGS = (
     "heading_damping",
     "heading_sensing",
     "heading_noise_std_rad",
+    "max_linear_speed",
+    "max_angular_speed",
 )
 """The settings a :class:`ConfigCommand` may carry."""
 
@@ -519,6 +575,59 @@ class PreviewCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=T
     """The heading jog step [rad], (0, max jog]."""
 
 
+class TwistCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Drive the target at a velocity (``magcap/cmd/twist``): rate control for a joystick.
+
+    Valid :data:`TWIST_TIMEOUT_S`: a client re-sends it every :data:`TWIST_REFRESH_S` while the
+    operator drives, each time with a new ``seq``; without a refresh the motion stops (the
+    dead-man). A zero twist stops at once. Every control period the backend integrates it into
+    the target through the gate's fixture (:mod:`sim.teleop`): where the whole increment would
+    cross the gate or the workspace it applies the part along the boundary, and ``State.teleop``
+    says what was applied and why. Speeds above ``max_linear_speed`` / ``max_angular_speed`` are
+    scaled down to them; above the top of their settable ranges the twist is refused.
+    """
+
+    frame: JogFrame
+    """``world``: both vectors in world axes. ``capsule``: the driver's frame seen from the
+    capsule's camera with a level horizon (:func:`sim.teleop.driver_axes`): ``linear`` as
+    (forward, right, up), ``angular`` as (roll, pitch, yaw) rates, pitch > 0 tips the heading
+    up, yaw > 0 turns it right, roll is ignored."""
+    linear: Vec3
+    """Velocity of the target's position [m/s]."""
+    angular: Vec3
+    """Angular velocity of the target's heading [rad/s] (world: a rotation-vector rate; its
+    component along the heading, roll, moves nothing)."""
+
+
+DRILL_SEED_MAX = 2**32 - 1
+"""Largest drill seed (numpy's seeds are non-negative)."""
+
+
+class DrillCommand(_Leased, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Start or abort a training drill at run time (``magcap/cmd/drill``): the console's
+    *Training* tab, or any client; ``python -m server --drill NAME --trainee ID`` starts one at
+    launch instead.
+
+    ``start`` is judged like a preset's start and a reset together: refused while the e-stop
+    is engaged, a preset runs or localization is lost, and while another attempt runs; the
+    drill must be of the backend's scene (``wrong_scene``), the trainee id valid
+    (``invalid_trainee``). The capsule then goes home on reset's gated way (refused, with the
+    gate's reason, when no way home passes the gate): every drill starts from the home hover.
+    Its clock starts once the way home has ended (the attempt is then in the records file).
+    ``abort`` ends the running attempt as ``aborted`` (the capsule stays where it is)."""
+
+    action: DrillAction
+    """Start a drill or abort the running one."""
+    name: str | None = None
+    """The drill (``compass``, ``numbers``, ``landmarks``): required to start; an unknown
+    name is refused ``unknown_drill``."""
+    trainee: str | None = None
+    """The trainee's id, stored verbatim: required to start."""
+    seed: int = 0
+    """The drill's seed, 0 to :data:`DRILL_SEED_MAX`: the compass's order, the markers'
+    places."""
+
+
 Command = (
     JogCommand
     | TargetCommand
@@ -528,6 +637,8 @@ Command = (
     | ConfigCommand
     | LeaseCommand
     | PreviewCommand
+    | TwistCommand
+    | DrillCommand
 )
 """Any command."""
 
@@ -540,6 +651,8 @@ COMMAND_TYPES: dict[CommandName, type[Any]] = {
     CommandName.CONFIG: ConfigCommand,
     CommandName.LEASE: LeaseCommand,
     CommandName.PREVIEW: PreviewCommand,
+    CommandName.TWIST: TwistCommand,
+    CommandName.DRILL: DrillCommand,
 }
 """The message type of each command."""
 
@@ -831,6 +944,151 @@ class ExamStatus(msgspec.Struct, frozen=True, kw_only=True):
     """Tour samples the gate refused (a refused tour is never played)."""
 
 
+class Teleop(msgspec.Struct, frozen=True, kw_only=True):
+    """Rate control in the latest control period (``State.teleop``). World frame, SI units;
+    angular velocities are rotation-vector rates of the heading."""
+
+    active: bool
+    """A twist is driving (refreshed within :data:`TWIST_TIMEOUT_S`)."""
+    commanded_linear: Vec3
+    """The twist's linear velocity as the operator commanded it [m/s]."""
+    commanded_angular: Vec3
+    """The twist's angular velocity, roll removed [rad/s]."""
+    applied_linear: Vec3
+    """What the target's position moved at this period [m/s]."""
+    applied_angular: Vec3
+    """What the target's heading turned at this period [rad/s]."""
+    limited_by: LimitedBy | None
+    """Why applied differs from commanded: ``gate`` (w), ``workspace`` (the walls), ``speed``
+    (the speed limits); null when applied as commanded."""
+    normal: Vec3 | None
+    """The limiting boundary's unit normal in position space, pointing into the forbidden side
+    (toward the wall, or toward lower w); null when none, or a pure heading limit."""
+    w_predicted: float | None = None
+    """The predicted w (scale of ``State.w``) of the holding configuration of the target this
+    period's increment made: the gate's judgement of the applied increment (of the refused
+    whole increment when nothing was applied; null when nothing was judged, e.g. a zero
+    increment)."""
+    w_along: float | None = None
+    """The smallest predicted w on the way there (as ``Reply.w_along``); with ``w_predicted``
+    the gate's figure, which stays at or above the threshold unless the increment raised w."""
+    w_hold: float | None = None
+    """The predicted w of the target before this period's increment: what "raised w" compares
+    ``w_predicted`` with (as ``Reply.w_hold``)."""
+
+
+class DrillStatus(msgspec.Struct, frozen=True, kw_only=True):
+    """The training drill of this backend (``State.drill``; ``python -m server --drill``).
+    Times are simulated seconds; the drill's rules are :mod:`sim.training.drills`'."""
+
+    name: DrillName
+    """The drill: ``compass`` (tank), ``numbers`` or ``landmarks`` (stomach)."""
+    trainee: str
+    """The trainee's id (``--trainee``), as given."""
+    seed: int
+    """The drill's seed (``--seed``): the compass's order, the markers' places."""
+    elapsed_s: float
+    """Time since the drill started [s]: it starts when a client first takes the lease, and
+    stops when the drill is done."""
+    limit_s: float
+    """The time allowed [s] (60, 240, 600)."""
+    found: int
+    """Targets found so far: compass points reached, numbers found, landmarks complete."""
+    total: int
+    """Targets to find (4, 8, 6)."""
+    target_position: Vec3 | None
+    """Where the current target is [m]: the compass point, the next number's marker on the
+    wall, the first incomplete landmark's centroid; null once done."""
+    done: bool
+    """Every target found, or the limit reached."""
+    passed: bool | None
+    """Null while the drill runs; then whether every target was found within the limit."""
+    started: bool = False
+    """The clock runs (a client took the lease); the attempt is in the records from then."""
+    found_at_s: list[float] = []
+    """Elapsed time at which each target was found [s], in order."""
+    attempt: int | None = None
+    """The attempt's id in the records file (``--training-db``), null before it starts."""
+    records_error: str | None = None
+    """Why the attempt could not be written to the records file (the drill runs on); null
+    when it was."""
+    target_label: str | None = None
+    """What the current target is called: the compass point (``N``, ``E``, ``S``, ``W``), the
+    number (``"1"`` … ``"8"``), the landmark (``fundus``, …); null once done."""
+    target_normal: Vec3 | None = None
+    """The numbers drill: the wall's unit normal at the current marker, pointing into the
+    lumen (toward where the marker is seen from); null for the other drills and once done."""
+    aborted: bool = False
+    """The attempt was aborted (``magcap/cmd/drill`` abort): it ended without a verdict."""
+    waiting_for: str | None = None
+    """Why the clock has not started yet: ``"lease"`` (no client holds it) or ``"home"``
+    (the capsule is on its way to the home hover the drill starts from); null once started."""
+
+
+ATTEMPTS_LIMIT_MAX = 1000
+"""The most attempts one :class:`AttemptsQuery` returns."""
+
+
+class AttemptsQuery(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """A trainee's attempts (the query payload on ``magcap/training/attempts``): the backend
+    reads its records file (``--training-db``), so that a console on another machine lists
+    them. Rate-limited per client like the commands; no lease needed (it moves nothing)."""
+
+    client: ClientId
+    """The asker's client id."""
+    trainee: str
+    """The trainee's id, as stored (:func:`sim.training.records.check_trainee`)."""
+    drill: DrillName | None = None
+    """Only this drill's attempts; null for every drill."""
+    limit: int = 200
+    """The latest this many (1 to :data:`ATTEMPTS_LIMIT_MAX`), returned oldest first."""
+
+
+class AttemptRecord(msgspec.Struct, frozen=True, kw_only=True):
+    """One attempt, as the records file has it (:class:`sim.training.records.Attempt`,
+    without its settings and detailed metrics)."""
+
+    id: int
+    """The attempt's number in the records file."""
+    drill: DrillName
+    """The drill."""
+    seed: int
+    """Its seed."""
+    status: AttemptStatus
+    """``started`` (running, or its backend was killed), ``passed``, ``failed``, ``aborted``."""
+    completed: bool
+    """Every target found."""
+    time_s: float | None
+    """The drill's elapsed time [s] (simulated), null until it ends."""
+    score: float | None
+    """The overall score (0–100, :mod:`sim.training.scores`), null until it ends."""
+    found: int | None
+    """Targets found, null until it ends."""
+    total: int | None
+    """Targets to find, null until it ends."""
+    started_at: str
+    """When it started, UTC ISO 8601."""
+    ended_at: str | None
+    """When it ended, null until then."""
+
+
+class AttemptsReply(msgspec.Struct, frozen=True, kw_only=True):
+    """The answer to an :class:`AttemptsQuery`."""
+
+    accepted: bool
+    """Whether the query was answered (false: ``code`` and ``reason`` say why)."""
+    trainee: str | None
+    """The trainee asked about (null when the query could not be read)."""
+    attempts: list[AttemptRecord] = []
+    """The latest attempts, oldest first (empty when none, or refused)."""
+    total: int = 0
+    """How many attempts match in all (more than ``attempts`` holds beyond the limit)."""
+    reason: str | None = None
+    """Why not, null when answered."""
+    code: RejectCode | None = None
+    """Machine-readable reason, null when answered."""
+
+
 class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """One sample of the simulation, published on ``magcap/state``. World frame, SI units.
 
@@ -846,8 +1104,8 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """Simulation time of the sample [s]."""
     sim_speed: float
     """Simulated seconds per wall-clock second (1 = real time, 0 = paused)."""
-    q: Vec6
-    """Arm joint angles [rad]."""
+    q: Joints
+    """Arm joint angles [rad], one per joint (named by ``joint_names``)."""
     magnet_position: Vec3
     """Centre of the actuator magnet [m]."""
     magnet_dipole: Vec3
@@ -904,11 +1162,18 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """True while the e-stop is engaged."""
     lease: str | None
     """Client id holding the lease (operator control), null when free."""
-    q_lower: Vec6 | None = None
+    joint_names: tuple[str, ...] = ()
+    """The arm's joints (their URDF names, base first), one per entry of ``q``."""
+    arm: str | None = None
+    """The arm (``python -m server --arm NAME``, or the stem of ``--arm-urdf``)."""
+    arm_base: Vec3 | None = None
+    """Where the arm's base frame's origin is in the world [m] (placed over the patient by
+    :mod:`sim.arm.placement`; not rotated): the console draws the arm there."""
+    q_lower: Joints | None = None
     """Lower joint limits [rad], null when not sent."""
-    q_upper: Vec6 | None = None
+    q_upper: Joints | None = None
     """Upper joint limits [rad], null when not sent."""
-    weights: Vec6 | None = None
+    weights: Joints | None = None
     """Current diagonal of the weight matrix W, null when not sent."""
     r: float | None = None
     """Current bound r of eq. (22) as a rate [rad/s], null when not sent."""
@@ -931,6 +1196,15 @@ class State(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     """The backend's control rate [Hz] (a held jog's delta repeats once per control period)."""
     preset_reason: str | None = None
     """Why the preset paused by itself (its next reference step would cross the gate)."""
+    teleop: Teleop | None = None
+    """Rate control (``magcap/cmd/twist``): commanded against applied motion; null when no
+    twist has driven since the last one stopped."""
+    max_linear_speed: float | None = None
+    """The twist's speed limit for position [m/s] (``config``)."""
+    max_angular_speed: float | None = None
+    """The twist's speed limit for heading [rad/s] (``config``)."""
+    drill: DrillStatus | None = None
+    """The training drill (``python -m server --drill NAME --trainee ID``); null when none."""
 
 
 def is_new_content(previous: State | None, state: State) -> bool:
@@ -1032,6 +1306,7 @@ _EVENT_DECODER = msgspec.json.Decoder(Event)
 _CAMERA_DECODER = msgspec.json.Decoder(CameraFrame)
 _COVERAGE_DECODER = msgspec.json.Decoder(CoverageReport)
 _PREVIEW_DECODER = msgspec.json.Decoder(GatePreview)
+_ATTEMPTS_REPLY_DECODER = msgspec.json.Decoder(AttemptsReply)
 
 
 def encode(msg: msgspec.Struct) -> bytes:
@@ -1203,6 +1478,38 @@ def decode_preview(payload: Any) -> GatePreview:
     return _decode(_PREVIEW_DECODER, "preview", _as_bytes("preview", payload))
 
 
+def decode_attempts_reply(payload: Any) -> AttemptsReply:
+    """Decode the answer of ``magcap/training/attempts``; raises :class:`ProtocolError` only."""
+    return _decode(_ATTEMPTS_REPLY_DECODER, "attempts", _as_bytes("attempts", payload))
+
+
+def decode_attempts_query(payload: Any) -> AttemptsQuery:
+    """Decode and validate an :class:`AttemptsQuery` strictly (as commands are); raises
+    :class:`ProtocolError` only, with the asker's ``client`` when it could be read."""
+    label = "attempts"
+    data = _as_bytes(label, payload)
+    client = None
+    try:
+        obj = _json_object(label, data)
+        client = obj.get("client") if _is_client_id(obj.get("client")) else None
+        msg = msgspec.convert(obj, AttemptsQuery)
+    except msgspec.ValidationError as exc:
+        field, text = _explain(str(exc))
+        error = ProtocolError(RejectCode.MALFORMED, f"{label}: {text}", field=field, client=client)
+    except ProtocolError as exc:
+        error = exc
+    else:
+        if not 1 <= msg.limit <= ATTEMPTS_LIMIT_MAX:
+            text = f"field `limit`: must be in [1, {ATTEMPTS_LIMIT_MAX}]"
+            raise ProtocolError(RejectCode.OUT_OF_RANGE, f"{label}: {text}", field="limit",
+                                client=msg.client)  # fmt: skip
+        return msg
+    try:
+        raise error
+    finally:
+        del error
+
+
 def _command_name(name: CommandName | str) -> CommandName:
     try:
         return CommandName(name)
@@ -1349,15 +1656,54 @@ def _validate_command(label: str, msg: Any) -> None:
                     where = f"{name}[{i}]" if type(value) is tuple else name
                     text = f"{x:g} is outside the documented range {rng.text()}"
                     raise _reject(RejectCode.OUT_OF_RANGE, label, where, text, msg)
+    elif isinstance(msg, DrillCommand):
+        if not 0 <= msg.seed <= DRILL_SEED_MAX:
+            text = f"must be in [0, {DRILL_SEED_MAX}]"
+            raise _reject(RejectCode.OUT_OF_RANGE, label, "seed", text, msg)
+        if msg.action is DrillAction.START:
+            for name in ("name", "trainee"):
+                if getattr(msg, name) is None:
+                    text = f"a drill's {name} is required to start"
+                    raise _reject(RejectCode.MALFORMED, label, name, text, msg)
     elif isinstance(msg, PreviewCommand):
         for name in ("position_step", "heading_step"):
             if not getattr(msg, name) > 0.0:
                 raise _reject(RejectCode.OUT_OF_RANGE, label, name, "must be > 0", msg)
+    elif isinstance(msg, TwistCommand):
+        for name, (_, top), unit in (
+            ("linear", LINEAR_SPEED_RANGE_M_S, "m/s"),
+            ("angular", ANGULAR_SPEED_RANGE_RAD_S, "rad/s"),
+        ):
+            speed = math.sqrt(sum(x * x for x in getattr(msg, name)))
+            if speed > top:
+                text = (
+                    f"speed {speed:.4g} {unit} exceeds {top:.4g} {unit}, the top of the settable "
+                    "speed limit"
+                )
+                raise _reject(RejectCode.OUT_OF_RANGE, label, name, text, msg)
 
 
 __all__ = [
+    "ATTEMPTS_LIMIT_MAX",
+    "AttemptRecord",
+    "AttemptStatus",
+    "AttemptsQuery",
+    "AttemptsReply",
+    "DRILL_SEED_MAX",
+    "DrillAction",
+    "DrillCommand",
+    "DrillName",
+    "DrillStatus",
+    "KEY_TRAINING_ATTEMPTS",
+    "decode_attempts_query",
+    "decode_attempts_reply",
     "CLIENT_ID_MAX_LENGTH",
     "CLIENT_ID_PATTERN",
+    "TWIST_REFRESH_S",
+    "TWIST_TIMEOUT_S",
+    "Teleop",
+    "TwistCommand",
+    "LimitedBy",
     "CMD_KEYS",
     "COMMAND_NAMES",
     "COMMAND_TYPES",
@@ -1430,6 +1776,7 @@ __all__ = [
     "TargetCommand",
     "Vec3",
     "Vec6",
+    "Joints",
     "alive_client_key",
     "client_from_alive_key",
     "cmd_key",
@@ -1449,4 +1796,5 @@ __all__ = [
     "unpack_face_mask",
     "vec3",
     "vec6",
+    "joints",
 ]

@@ -12,6 +12,10 @@ answers every command with ``replaying``, so that a console can review a session
 
 Writing goes through a queue to a writer thread: publishing threads (the loop, Zenoh callbacks)
 never wait for the disk.
+
+A ``.mcap`` file is written instead by :mod:`server.foxglove_io` (Foxglove's schemas, the
+camera, the commands received); both are a :class:`MessageSink` to the backend, and
+:func:`server.recordings.load_recording` reads either.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Protocol
 
 import msgspec
 
@@ -51,8 +56,22 @@ RECORDED_KEYS = (proto.KEY_STATE, proto.KEY_EVENTS)
 _STOP = object()
 
 
+class MessageSink(Protocol):
+    """What the backend hands every message it publishes or receives (never blocking)."""
+
+    def record(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
+        """One message published on ``key`` (with its Zenoh attachment, if any)."""
+
+    def record_command(self, key: str, payload: bytes) -> None:
+        """One query received on ``key`` (a command), as it came."""
+
+    def close(self) -> None:
+        """Write what is queued and close."""
+
+
 class Recorder:
-    """Appends published messages to a JSON-lines file (thread-safe, non-blocking)."""
+    """Appends published states and events to a JSON-lines file (thread-safe, non-blocking);
+    other keys and commands are not part of this format."""
 
     def __init__(self, path: str | Path, clock: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
@@ -67,11 +86,16 @@ class Recorder:
         self._thread.start()
         self.written = 0
 
-    def record(self, key: str, payload: bytes) -> None:
+    def record(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         """Queue one message: ``payload`` is its JSON, as published on ``key``."""
+        if key not in RECORDED_KEYS:
+            return
         wall = self._clock() - self._t0
         head = b'{"wall_s":%.6f,"key":"%s","msg":' % (wall, key.encode())
         self._queue.put(head + payload + b"}\n")
+
+    def record_command(self, key: str, payload: bytes) -> None:
+        """Commands are not recorded in JSON lines (their events are)."""
 
     def close(self) -> None:
         """Write what is queued, then close the file."""

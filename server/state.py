@@ -9,6 +9,7 @@ import numpy as np
 from server import protocol as proto
 from sim.errors import NonFiniteError
 from sim.simulation import Simulation, Snapshot
+from sim.teleop import TeleopStep
 
 
 def build_state(
@@ -19,6 +20,7 @@ def build_state(
     sim_speed: float,
     lease: str | None,
     exam: proto.ExamStatus | None = None,
+    drill: proto.DrillStatus | None = None,
 ) -> proto.State:
     """The state message of ``snap`` (taken from ``sim`` under the simulation lock).
 
@@ -27,7 +29,8 @@ def build_state(
             loop logs it and skips the sample rather than publish nulls).
     """
     cfg = sim.config
-    v3, v6 = proto.vec3, proto.vec6
+    v3 = proto.vec3
+    n = sim.arm.n_joints
     tracking = float(np.linalg.norm(snap.capsule_position_m - snap.target_position_m))
     scalars = {
         "t": snap.t_s,
@@ -50,7 +53,10 @@ def build_state(
         seq=seq,
         t=float(snap.t_s),
         sim_speed=float(sim_speed),
-        q=v6(snap.q_rad),
+        q=proto.joints(snap.q_rad, n),
+        joint_names=tuple(sim.arm.joint_names),
+        arm=sim.arm.name,
+        arm_base=v3(sim.arm.base_m),
         magnet_position=v3(snap.magnet_position_m),
         magnet_dipole=v3(snap.magnet_dipole),
         capsule_position=v3(snap.capsule_position_m),
@@ -84,9 +90,9 @@ def build_state(
         scene=cfg.scene,
         estop=bool(snap.estop),
         lease=lease,
-        q_lower=v6(sim.arm.q_lower_rad),
-        q_upper=v6(sim.arm.q_upper_rad),
-        weights=v6(sim.controller.config.weights),
+        q_lower=proto.joints(sim.arm.q_lower_rad, n),
+        q_upper=proto.joints(sim.arm.q_upper_rad, n),
+        weights=proto.joints(sim.controller.joint_weights, n),
         r=float(cfg.controller.r_rad_s),
         heading_damping=float(cfg.controller.heading_damping),
         estimate_t=float(snap.estimate_t_s),
@@ -96,6 +102,30 @@ def build_state(
         w_threshold_max=_finite_or_none(sim.w_threshold_max),
         control_rate_hz=float(cfg.controller.control_rate_hz),
         preset_reason=snap.preset_reason,
+        teleop=_teleop(sim.teleop),
+        max_linear_speed=float(cfg.teleop.linear_m_s),
+        max_angular_speed=float(cfg.teleop.angular_rad_s),
+        drill=drill,
+    )
+
+
+def _teleop(step: TeleopStep | None) -> proto.Teleop | None:
+    """The wire's view of the latest period of rate control (None: no twist drives)."""
+    if step is None:
+        return None
+    v3 = proto.vec3
+    judged = step.decision or step.refusal
+    return proto.Teleop(
+        active=True,
+        commanded_linear=v3(step.commanded_linear_m_s),
+        commanded_angular=v3(step.commanded_angular_rad_s),
+        applied_linear=v3(step.applied_linear_m_s),
+        applied_angular=v3(step.applied_angular_rad_s),
+        limited_by=step.limited_by,
+        normal=None if step.normal is None else v3(step.normal),
+        w_predicted=_finite_or_none(judged.w_predicted) if judged else None,
+        w_along=_finite_or_none(judged.w_along) if judged else None,
+        w_hold=_finite_or_none(judged.w_hold) if judged else None,
     )
 
 

@@ -65,3 +65,34 @@ class ParameterFileError(MagcapError):
 def _summary(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 200 else text[:197] + "..."
+
+
+class ArmModelError(MagcapError):
+    """An arm cannot be built: an unknown arm name, a URDF that does not parse, a tip frame not
+    in it, joints the kinematics cannot use, or an arm that cannot reach the hover.
+
+    Attributes:
+        arm: The arm asked for (a registry name or a URDF path).
+        problem: What is wrong, in words an operator can act on.
+    """
+
+    def __init__(self, arm: str, problem: str) -> None:
+        self.arm = arm
+        self.problem = problem
+        super().__init__(f"arm {arm}: {problem}")
+
+
+class UnknownArmError(ArmModelError):
+    """An arm name that the registry (:mod:`sim.arm.registry`) does not know.
+
+    Attributes:
+        name: The name received; known: the registry's names.
+    """
+
+    def __init__(self, name: object, known: list[str]) -> None:
+        self.name, self.known = name, known
+        super().__init__(repr(name), f"unknown arm name; expected one of {', '.join(known)}")
+
+
+class ArmUnreachableError(ArmModelError):
+    """No base placement over the patient lets the arm hold the magnet at the hover."""

@@ -61,6 +61,7 @@ from sim.plant.fields import FieldModel, MagnetState, magnet_state, make_field
 from sim.scenario.maneuvers import Maneuver
 from sim.scenario.presets import PresetRunner, PresetState, hover_configuration
 from sim.scene import Scene, SceneSetup, scene_setup
+from sim.teleop import Fixture, SpeedLimits, TeleopStep, twist_to_world
 
 DOWN = np.array([0.0, 0.0, -1.0])
 #: Smallest heading noise σ the filter is told [rad]: an ideal sensor is fused as a 0.05° one.
@@ -83,6 +84,7 @@ class SimulationConfig:
         seed: Seed of every random stream (sensor noise and dropouts).
         scene: Where the capsule swims (:class:`sim.scene.Scene`): its walls for the plant, its
             workspace for the gate (unless ``gate.workspace`` is given), its home point.
+        teleop: The speed limits of rate control (:meth:`Simulation.gate_twist`).
     """
 
     field_model: FieldModel = FieldModel.DISTORTED
@@ -93,6 +95,7 @@ class SimulationConfig:
     magnet_update_hz: float = 125.0
     seed: int = 0
     scene: Scene = Scene.TANK
+    teleop: SpeedLimits = field(default_factory=SpeedLimits)
 
 
 @dataclass(frozen=True)
@@ -163,10 +166,15 @@ class Simulation:
         config: SimulationConfig | None = None,
         arm: ArmMagnet | None = None,
         setup: SceneSetup | None = None,
+        *,
+        compiled_gate: bool = True,
     ) -> None:
         """``setup``: the scene's walls, workspace and home, e.g. a generated phantom's
         (:func:`sim.scene.stomach_setup`); None = :func:`sim.scene.scene_setup` of
-        ``config.scene``."""
+        ``config.scene``. ``compiled_gate``: False predicts with the Python reference
+        (:func:`sim.gate.predict_path`, the same iteration, slower and with nothing to
+        compile; the warm-up's loop part uses it to leave the gate's kernel to another
+        process)."""
         self.params = params or load_params()
         self.config = config or SimulationConfig()
         self.arm = arm or ArmMagnet(self.params)
@@ -191,11 +199,14 @@ class Simulation:
         self._heading_model = HeadingModel.from_body(self.plant.body)
         self._q_hover = hover_configuration(self.arm, self.params)
         # The gate predicts with the controller itself, through the compiled loop.
-        self.predictor = Predictor(self.controller, CompiledPredictor(self.arm, self.params))
+        compiled = CompiledPredictor(self.arm, self.params) if compiled_gate else None
+        self.predictor = Predictor(self.controller, compiled)
         self.jog_memo = JogMemo()
         """Jog judgements by their inputs: the preview's are reused by the jog that follows."""
         self.watchdog = Watchdog(self.config.gate.violation_delay_s)
         self.notices: list[GateNotice] = []
+        self.teleop: TeleopStep | None = None
+        """The latest period of rate control (:meth:`gate_twist`); None when no twist drives."""
         """Decisions the gate took by itself since the caller last drained them."""
         home = self._predict(self._q_hover, self.home_position_m, DOWN)
         self.w_home = home.w
@@ -310,13 +321,35 @@ class Simulation:
 
     def gate_target(self, position_m: np.ndarray, heading: np.ndarray) -> GateDecision:
         """Judge a new target pose; apply it when accepted."""
-        return self._apply(
-            judge_target(
-                self.predictor, self.config.gate, self.gate_basis(),
-                np.asarray(position_m, dtype=float), np.asarray(heading, dtype=float),
-                w_now=self._w, violation=self.gate_violation,
-            )
+        return self._apply(self.judge_pose(position_m, heading))
+
+    def judge_pose(self, position_m: np.ndarray, heading: np.ndarray) -> GateDecision:
+        """What :meth:`gate_target` would answer now, without applying it."""
+        return judge_target(
+            self.predictor, self.config.gate, self.gate_basis(),
+            np.asarray(position_m, dtype=float), np.asarray(heading, dtype=float),
+            w_now=self._w, violation=self.gate_violation,
         )  # fmt: skip
+
+    def gate_twist(self, frame: JogFrame, linear: np.ndarray, angular: np.ndarray) -> TeleopStep:
+        """One control period of rate control: the twist's increment of the target (linear
+        [m/s], angular [rad/s], in ``frame``: :func:`sim.teleop.twist_to_world`) through the
+        gate's fixture (:class:`sim.teleop.Fixture`), applied as far as the gate accepts it.
+        The step is kept in :attr:`teleop` for observers."""
+        v, w = twist_to_world(JogFrame(frame), linear, angular, self.target_heading)
+        fixture = Fixture(
+            self.judge_pose, self.config.gate.workspace, self.config.teleop,
+            self.config.controller.period_s,
+        )  # fmt: skip
+        step = fixture.step(v, w, self.target_position_m, self.target_heading)
+        if step.decision is not None:
+            self._apply(step.decision)
+        self.teleop = step
+        return step
+
+    def end_twist(self) -> None:
+        """Rate control stopped: the target holds where the last increment left it."""
+        self.teleop = None
 
     def _apply(self, decision: GateDecision) -> GateDecision:
         if decision.accepted:

@@ -97,6 +97,17 @@ class TankWorkspace:
         )
         return WorkspaceViolation(kind, p, clearance, self.margin_m, None, reason)
 
+    def project_target(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The nearest allowed target to ``p_m`` (the box shrunk by the margin: a clamp) and
+        the wall's outward unit normal there; ``(p_m, None)`` when ``p_m`` is allowed."""
+        p = np.asarray(p_m, dtype=float)
+        inside = np.clip(p, self.lo + self.margin_m + 1e-9, self.hi - self.margin_m - 1e-9)
+        out = p - inside
+        n = float(np.linalg.norm(out))
+        if n == 0.0:
+            return p, None
+        return inside, out / n
+
     def check_magnet(self, p_m: np.ndarray) -> WorkspaceViolation | None:
         """The magnet centre ``p_m`` [m], (3,), or the lowest of (k, 3) centres on a way."""
         pts = np.atleast_2d(np.asarray(p_m, dtype=float))
@@ -175,6 +186,27 @@ class StomachWorkspace:
                 f"(the capsule needs {need:.1f} mm: its radius and a margin)"
             )
         return WorkspaceViolation(kind, p, -d, self.required_target_m, landmark, reason)
+
+    #: Projection iterations onto the lumen (the distance field is not linear near folds).
+    PROJECTION_ITERATIONS = 3
+
+    def project_target(self, p_m: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The allowed target nearest ``p_m`` along the distance field's gradient (the lumen
+        with room for the capsule) and the wall's outward unit normal at ``p_m``;
+        ``(p_m, None)`` when ``p_m`` is allowed or no allowed point was found."""
+        p = np.asarray(p_m, dtype=float)
+        d, g = self.grid.lookup(p)
+        if float(d) <= -self.required_target_m:
+            return p, None
+        normal = g / max(float(np.linalg.norm(g)), 1e-12)
+        q = p
+        for _ in range(self.PROJECTION_ITERATIONS):
+            d, g = self.grid.lookup(q)
+            excess = float(d) + self.required_target_m
+            if excess <= 0.0:
+                return q, normal
+            q = q - (excess + 1e-6) * g / max(float(np.linalg.norm(g)), 1e-12)
+        return (q, normal) if self.check_target(q) is None else (p, None)
 
     def check_magnet(self, p_m: np.ndarray) -> WorkspaceViolation | None:
         """The magnet centre ``p_m`` [m], (3,), or the one of (k, 3) centres on a way nearest

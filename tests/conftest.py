@@ -36,3 +36,33 @@ def along_sphere(m: np.ndarray, t: np.ndarray, eps: float) -> np.ndarray:
     """The unit vector reached from ``m`` by the tangent step ``eps * t`` (retraction)."""
     x = m + eps * t
     return x / np.linalg.norm(x)
+
+
+#: Test folders whose tests share expensive session fixtures (a backend, console and Chromium;
+#: the exam's planned tours): under pytest-xdist each runs on one worker (``--dist loadgroup``)
+#: rather than every worker building its own.
+SHARED_FIXTURE_GROUPS = ("browser", "exam")
+
+
+def _uses_module_fixture(item: pytest.Item) -> bool:
+    """Whether ``item`` uses a module- or class-scoped fixture (a backend, a planned tour)."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(
+        d.scope in ("module", "class") for defs in info.name2fixturedefs.values() for d in defs
+    )
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Groups for ``--dist loadgroup``: a shared folder's tests on one worker; a module whose
+    tests share a module fixture on one worker too (else each worker starts its own backend,
+    and one of them sees only a few of the module's tests)."""
+    for item in items:
+        parts = item.path.parts
+        rel = parts[parts.index("tests") :]
+        group = next((g for g in SHARED_FIXTURE_GROUPS if g in rel), None)
+        if group is None and _uses_module_fixture(item):
+            group = "/".join(rel)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))

@@ -39,7 +39,7 @@ def test_a_failing_group_reports_null_with_its_reason_and_the_next_still_runs(
     assert figures == {"broken_ms": None, "broken_error": "RuntimeError: no change in 5 s"}
     figures.update(bench_main.run_group("physics", bench_main.GROUPS["physics"]))
     assert figures["actuation_jacobian_us_p50"] > 0
-    # The table says it, and lands between the README's markers.
+    # The table says it, and lands between the performance page's markers.
     figures.update(bench_main.machine(), date="today", load_before=0.1, load_after=0.2)
     bench_main.GROUPS["broken"] = broken
     try:
@@ -50,10 +50,10 @@ def test_a_failing_group_reports_null_with_its_reason_and_the_next_still_runs(
     assert "competed" not in table  # a load below the core count is no competition
     figures.update(load_after=figures["cores"] + 0.5)
     assert "other processes competed" in bench_main.markdown(figures)
-    readme = tmp_path / "README.md"
-    readme.write_text(f"intro\n{bench_main.BEGIN}\nold table\n{bench_main.END}\noutro\n")
-    bench_main.write_readme(readme, table)
-    text = readme.read_text()
+    page = tmp_path / "performance.md"
+    page.write_text(f"intro\n{bench_main.BEGIN}\nold table\n{bench_main.END}\noutro\n")
+    bench_main.write_table(page, table)
+    text = page.read_text()
     assert "old table" not in text and table in text
     assert text.startswith("intro\n") and text.endswith(f"{bench_main.END}\noutro\n")
 

@@ -41,8 +41,10 @@ def test_capsule_lifts_off_the_floor_and_the_error_shrinks(params, arm) -> None:
         sim.step_control()
         if k % 25 == 0:
             errors.append(error_mm(sim))
+    # Seeds 0–19 (AMD EPYC): the last error 0.12–1.04 mm, the first five seconds' mean over the
+    # last five's 45–156; each bound is at least 2× the worst seed's.
     assert sim.snapshot().capsule_position_m[2] > floor_z + 0.05  # lifted ~63 mm
-    assert errors[0] > 30 and errors[-1] < 2.0, errors
+    assert errors[0] > 30 and errors[-1] < 2.5, errors
     assert np.mean(errors[-5:]) < np.mean(errors[:5]) / 10
 
 
@@ -57,10 +59,15 @@ def test_settles_at_a_new_target(settled) -> None:
     for _ in range(25 * 5):
         settled.step_control()
         errs.append(error_mm(settled))
+    # The first error is the 11.2 mm jump; the settled mean 0.31–0.52 mm over seeds 0–19.
     assert first > 8 and np.mean(errs) < 1.5, (first, np.mean(errs))
 
 
 def test_localization_loss_holds_the_arm_and_recovers(params, arm) -> None:
+    """A 1 s outage: the arm holds still while lost (the capsule, unstable without control,
+    drifts: 7–63 mm at the worst over seeds 0–19), then the loop brings it back. Measured on
+    seeds 0–19: the last 2 s of 8 after the outage average 0.4–2.0 mm, and the peak is 15× that
+    or more; the bounds are 2× the worst seed's."""
     sensor = SensorConfig(outages=((21.0, 22.0),))
     sim = Simulation(params, SimulationConfig(sensor=sensor, seed=2), arm=arm)
     for _ in range(25 * 21):
@@ -71,10 +78,16 @@ def test_localization_loss_holds_the_arm_and_recovers(params, arm) -> None:
     q = sim.q_rad.copy()
     sim.step_control()
     np.testing.assert_array_equal(sim.q_rad, q)
+    errors = [error_mm(sim)]
     for _ in range(25 * 2):
         sim.step_control()
+        errors.append(error_mm(sim))
     assert sim.localization is LocalizationStatus.OK
-    assert error_mm(sim) < 10
+    for _ in range(25 * 8 - 50 + 14):  # to 8 s after the outage's end
+        sim.step_control()
+        errors.append(error_mm(sim))
+    settled = float(np.mean(errors[-50:]))
+    assert settled < 4.0 and max(errors) > 7.0 * settled, (settled, max(errors))
 
 
 def test_estop_freezes_the_arm_until_reset(settled) -> None:
@@ -171,12 +184,20 @@ def test_the_gate_holds_its_rule_and_the_realized_w(hovering, field, fraction, s
     assert longest <= 0.5, longest
 
 
-def test_realized_w_after_a_settled_jog_is_the_predicted_w(params, arm) -> None:
+#: Relative error of the realized w against the predicted, (median, worst) bounds per truth
+#: field. Measured over seeds 0–19 (AMD EPYC): on the dipole field (the controller's own model)
+#: a median of 0.2–0.7 % and a worst jog of 1.5 %; on the distorted field, whose mismatch with
+#: the model is systematic, 8.4–9.2 % and 11.2 %. Each bound is 2× the worst seed's.
+REALIZED_W_BOUNDS = {FieldModel.DIPOLE: (0.015, 0.035), FieldModel.DISTORTED: (0.19, 0.23)}
+
+
+@pytest.mark.parametrize("field", list(REALIZED_W_BOUNDS))
+def test_realized_w_after_a_settled_jog_is_the_predicted_w(params, arm, field) -> None:
     """The prediction is the controller: after an accepted jog has settled, the realized w
-    (mean over 1 s) is within 10 % of ``w_predicted`` at the median and 15 % at worst, with
-    the default 0.5 mm noise and the distorted truth field."""
-    sim = Simulation(params, SimulationConfig(seed=7), arm=arm)
-    assert sim.config.field_model is FieldModel.DISTORTED and sim.config.sensor.noise_std_m > 0
+    (mean over 1 s) is the jog's ``w_predicted``, up to the truth field's mismatch with the
+    controller's model (the default 0.5 mm localization noise in both)."""
+    sim = Simulation(params, SimulationConfig(seed=7, field_model=field), arm=arm)
+    assert sim.config.sensor.noise_std_m > 0
     for _ in range(25 * 15):
         sim.step_control()
     jogs = [
@@ -199,7 +220,8 @@ def test_realized_w_after_a_settled_jog_is_the_predicted_w(params, arm) -> None:
             w.append(sim.snapshot().w)
         errors.append(abs(float(np.mean(w)) - d.w_predicted) / d.w_predicted)
     print([round(100 * e, 1) for e in errors])
-    assert np.median(errors) <= 0.10 and max(errors) <= 0.15, errors
+    median_bound, worst_bound = REALIZED_W_BOUNDS[field]
+    assert np.median(errors) <= median_bound and max(errors) <= worst_bound, errors
 
 
 def test_heading_damping_keeps_the_wrist_calm_under_localization_noise(params, arm) -> None:
@@ -226,5 +248,31 @@ def test_heading_damping_keeps_the_wrist_calm_under_localization_noise(params, a
         results[damping] = (wrist_rms, float(np.mean(errors)))
     (calm, err_damped), (busy, err_paper) = results[default], results[0.0]
     print({k: (round(s, 1), round(e, 2)) for k, (s, e) in results.items()})
-    assert busy > 40.0 and calm < busy / 2.5, results
-    assert err_damped < 0.6 and err_damped < err_paper + 0.1, results
+    # Seeds 0–19 (AMD EPYC): busy 56–59 °/s, busy over calm 2.9–3.6, the damped error
+    # 0.33–0.54 mm and never above the undamped one; each bound 2× the worst seed's.
+    assert busy > 28.0 and calm < busy / 1.45, results
+    assert err_damped < 1.1 and err_damped < err_paper + 0.1, results
+
+
+def _rcm_mean_error_mm(arm_name: str) -> float:
+    from sim.experiments.log import run_metrics
+    from sim.experiments.runner import RunSettings, run_maneuver, simulation_for
+    from sim.scenario.presets import make_maneuver
+
+    settings = RunSettings(seed=1, field_model=FieldModel.DIPOLE, settle_s=8.0, arm=arm_name)
+    sim = simulation_for(settings)
+    maneuver = make_maneuver("rcm", sim.arm, sim.params, speed_m_s=0.016)
+    assert sim.check_preset(maneuver).accepted  # the gate lets the whole maneuver run
+    log, wall = run_maneuver(sim, maneuver, settings)
+    assert sim.preset is not None and sim.preset.state.value == "done"
+    return run_metrics(log, wall)["position_error_mm_mean"]
+
+
+def test_another_six_joint_arm_tracks_the_rcm_as_well_as_the_ur5() -> None:
+    """The UR10 (placed and homed by sim.arm.placement) on the UR5's seed and field: its mean
+    RCM error within 20 % of the UR5's. (The Panda's RCM is refused by the gate: its joint 5
+    reaches its limit on the way to the cone's tilt; see docs/contributing.md.)"""
+    # Seeds 0–19 (AMD EPYC): the UR5's mean 2.07–2.24 mm, the UR10 within 1.1 % of it.
+    ur5, ur10 = _rcm_mean_error_mm("ur5"), _rcm_mean_error_mm("ur10")
+    assert ur5 < 4.5
+    assert abs(ur10 - ur5) <= 0.2 * ur5, (ur5, ur10)

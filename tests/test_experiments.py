@@ -36,6 +36,7 @@ def test_heading_experiment_writes_metrics_and_plots(tmp_path: Path) -> None:
     assert metrics["settings"]["localization_hz"] == 60.0
     assert metrics["settings"]["field_model"] == "dipole"
     assert metrics["sim_seconds"] >= 20.0  # the 20 s turn and its tail
+    # Seeds 0–19 (AMD EPYC): 0.83–0.94 mm; the bound is 3× the worst.
     assert metrics["position_error_mm_mean"] < 3.0  # holds position while turning
     for png in ("paths.png", "timeseries.png"):
         data = (tmp_path / png).read_bytes()
@@ -68,12 +69,36 @@ def test_closed_loop_heading_run_reports_its_estimate(tmp_path: Path) -> None:
     assert metrics["settings"]["heading_sensing"] is True
     assert metrics["settings"]["heading_noise_deg"] == 1.0
     # The filter's estimate against the true heading, beside the heading error to the target.
-    assert 0.0 < metrics["heading_estimate_error_deg_mean"] < 1.0
+    # Seeds 0–19 (AMD EPYC): the estimate 0.57–0.65° off, position 1.59–1.66 mm; the bounds
+    # are 2× the worst.
+    assert 0.0 < metrics["heading_estimate_error_deg_mean"] < 1.35
     assert metrics["heading_estimate_error_deg_max"] >= metrics["heading_estimate_error_deg_mean"]
-    assert metrics["position_error_mm_mean"] < 3.0
+    assert metrics["position_error_mm_mean"] < 3.4
     bad = subprocess.run(
         [sys.executable, "-m", "sim.experiments", "heading", "--out", str(tmp_path),
          "--heading-sensing", "--heading-noise-deg", "45"],
         capture_output=True, text=True,
     )  # fmt: skip
     assert bad.returncode == 2 and "--heading-noise-deg" in bad.stderr
+
+
+def test_a_bad_arm_is_refused_in_one_line(tmp_path: Path) -> None:
+    for args, words in (
+        (["--arm", "kuka"], ["invalid choice"]),
+        (["--arm-urdf", str(tmp_path / "none.urdf"), "--arm-tip", "x"], ["not readable"]),
+        (["--arm", "ur5", "--arm-urdf", "x.urdf", "--arm-tip", "x"], ["--arm excludes"]),
+    ):
+        run = subprocess.run(
+            [sys.executable, "-m", "sim.experiments", "rcm", "--out", str(tmp_path), *args],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+        assert all(word in run.stderr for word in words), run.stderr
+
+
+def test_run_settings_carry_the_arm() -> None:
+    from sim.experiments.runner import RunSettings
+
+    params = RunSettings(arm="panda").params()
+    assert params.arm.name == "panda" and params.arm.flange_frame == "panda_link8"
+    assert RunSettings().params().arm.name == "ur5"

@@ -40,8 +40,11 @@ def test_heading_filter_tracks_the_true_heading_in_a_seeded_run(params, arm) -> 
             )
             eq7.append(angle_deg(model, snap.capsule_heading))
     print(f"heading estimate error: filter {np.mean(filt):.2f}°, eq. (7) {np.mean(eq7):.2f}°")
+    # Seeds 0–19 (AMD EPYC): the filter 0.56–0.66° and 0.30–0.42 of eq. (7)'s, 99.9–100 % of
+    # the samples accepted; each bound 2× the worst but the filter under σ (1.5×), the claim
+    # itself, left as is.
     assert np.mean(filt) < math.degrees(sensor.heading_noise_std_rad)
-    assert np.mean(filt) < 0.5 * np.mean(eq7)
+    assert np.mean(filt) < 0.85 * np.mean(eq7)
     assert sim.heading_filter.accepted_count > 0.99 * 90 * 25
 
 
@@ -74,7 +77,9 @@ def test_closed_loop_rejects_a_constant_torque_the_open_loop_cannot(params, arm)
         f"torque bias: heading error open {open_heading:.2f}°, closed {closed_heading:.2f}°; "
         f"position {open_position:.2f} / {closed_position:.2f} mm"
     )
-    assert open_heading > 9.0
+    # Seeds 0–19 (AMD EPYC): open 11.4–11.8°, closed 1.30–1.83° and 6.4–8.8× below open; the
+    # heading bounds are 2× the worst (not the position one: 5 seeds break it).
+    assert open_heading > 5.5
     assert closed_heading < 4.0 and closed_heading < open_heading / 3.0
     assert closed_position < 1.1 * open_position + 0.1
 

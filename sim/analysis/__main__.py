@@ -17,7 +17,8 @@ import sys
 import time
 from pathlib import Path
 
-from sim.errors import InvalidInputError
+from sim.arm.options import add_arm_arguments, check_arm_arguments
+from sim.errors import ArmModelError, InvalidInputError
 
 #: Grid points per axis when ``--points`` is not given.
 DEFAULT_POINTS = {"sigma5": 301, "jfa-map": 121, "scaling": 101}
@@ -39,9 +40,9 @@ def _jfa_map(out: Path, args: argparse.Namespace) -> dict:
     from sim.analysis.jfa_map import jfa_report
     from sim.analysis.jfa_plot import plot_jfa
     from sim.arm.model import ArmMagnet
-    from sim.params import load_params
+    from sim.arm.options import params_from_args
 
-    params = load_params()
+    params = params_from_args(args)
     arm = ArmMagnet(params)
     report = jfa_report(arm, params, args.heading, _planes(args), args.points, workers=args.workers)
     m = report.metrics
@@ -112,7 +113,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--plane", choices=["yz", "xz", "both"], default="both")
     parser.add_argument("--workers", type=int, default=2, help="processes for the maps")
+    add_arm_arguments(parser)
     args = parser.parse_args(_join_negative_heading(sys.argv[1:] if argv is None else argv))
+    check_arm_arguments(parser, args)
     if args.points is None:
         args.points = DEFAULT_POINTS[args.name]
     if args.points < 10:
@@ -123,7 +126,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--workers must be at least 1, got {args.workers}")
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    metrics = REPORTS[args.name](args.out, args)
+    try:
+        metrics = REPORTS[args.name](args.out, args)
+    except ArmModelError as error:  # a bad --arm-urdf or --arm-tip: one line, not a traceback
+        parser.error(str(error))
     metrics["wall_seconds"] = time.perf_counter() - start
     (args.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     print(json.dumps(_brief(metrics), indent=2))

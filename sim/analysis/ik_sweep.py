@@ -122,7 +122,7 @@ class _Grid:
         self.arm, self.params = arm, params
         self.capsule = np.asarray(params.scene.tank_center_m, dtype=float)
         self.positions, self.dipoles, self.core = positions, dipoles, core
-        self.q = np.full((*core.shape, 6), np.nan) if q is None else q
+        self.q = np.full((*core.shape, arm.n_joints), np.nan) if q is None else q
         self.sigma = np.full(core.shape, np.nan) if sigma is None else sigma
 
     def solved(self, i: int, j: int) -> bool:
@@ -285,7 +285,7 @@ def sweep_plane(
         workers: 1 computes here; 2 sends the halves to two processes (``pool`` if given).
 
     Returns:
-        Joints (n_v, n_u, 6) and σ (n_v, n_u), NaN where unreachable, and the number of
+        Joints (n_v, n_u, n joints) and σ (n_v, n_u), NaN where unreachable, and the number of
         multi-start IK solutions the repair began a flood from (0 when every solved cell
         continues from pose 0 through its neighbours).
     """

@@ -11,11 +11,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from sim.arm.model import ArmMagnet
 from sim.validation import unit_vector3, vector3
+
+
+class Kinematics(Protocol):
+    """What IK needs of an arm (:class:`sim.arm.model.ArmMagnet` has it; the model builds its
+    home with this module, so the module does not import it)."""
+
+    q_lower_rad: np.ndarray
+    q_upper_rad: np.ndarray
+    q_home_rad: np.ndarray
+
+    def check_q(self, q: object) -> np.ndarray: ...
+
+    def pose_and_actuator_jacobian(self, q: np.ndarray) -> tuple: ...
+
 
 ROW_SCALE_M = 0.1
 """The position rows of the residual and of J_A are divided by this [m], so that metres and
@@ -44,7 +58,7 @@ class IKResult:
 
 
 def solve_magnet_ik(
-    arm: ArmMagnet,
+    arm: Kinematics,
     position_m: np.ndarray,
     dipole: np.ndarray,
     q_seed_rad: np.ndarray | None = None,
@@ -91,7 +105,7 @@ def _score(r: IKResult) -> float:
 
 
 def descend(
-    arm: ArmMagnet,
+    arm: Kinematics,
     target_p: np.ndarray,
     target_m: np.ndarray,
     q0: np.ndarray,

@@ -30,8 +30,9 @@ class JointServo:
         self.control_period_s = control_period_s
         self._q0 = np.clip(arm.check_q(q0_rad), self._lo, self._hi)
         self._q_cmd = self._q0.copy()
-        self._v = np.zeros(6)
-        self._t_end = np.zeros(6)  # per joint: time since segment start when it arrives [s]
+        self._v = np.zeros(arm.n_joints)
+        # Per joint: time since the segment's start when it arrives [s].
+        self._t_end = np.zeros(arm.n_joints)
         self._t = 0.0  # time since the segment started [s]
         self._duration = 0.0
 
@@ -78,8 +79,8 @@ class JointServo:
         """Stop where the arm is (e-stop, localization loss)."""
         q = self.q_rad
         self._q0, self._q_cmd = q, q.copy()
-        self._v = np.zeros(6)
-        self._t_end = np.zeros(6)
+        self._v = np.zeros(q.size)
+        self._t_end = np.zeros(q.size)
         self._t = self._duration = 0.0
 
     def advance(self, dt_s: float) -> None:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.camera.beacons import Beacon, paint_beacons
+from sim.camera.decals import Decal, paint
 from sim.camera.optics import CameraPose, FisheyeCamera
 from sim.camera.scene import MucosaScene
 from sim.camera.shade_kernel import shade
@@ -68,6 +70,10 @@ class CapsuleCameraRenderer:
         self.camera = FisheyeCamera() if camera is None else camera
         self.lighting = Lighting() if lighting is None else lighting
         self.texture_seed = int(texture_seed)
+        self.decals: tuple[Decal, ...] = ()
+        """Marks painted on the wall (:mod:`sim.camera.decals`), e.g. the numbers drill's."""
+        self.beacons: tuple[Beacon, ...] = ()
+        """Targets in the fluid (:mod:`sim.camera.beacons`), e.g. the compass drill's point."""
 
     def render(self, pose: CameraPose) -> Frame:
         """The image seen from ``pose`` (compiled shading, :mod:`sim.camera.shade_kernel`)."""
@@ -86,6 +92,14 @@ class CapsuleCameraRenderer:
             self.scene.faces, self.scene.vertex_normals, self.scene.face_normals,
             cam.pixel_index, self.texture_seed, PALETTE, lighting, image, depth, face,
         )  # fmt: skip
+        if self.decals or self.beacons:
+            px = cam.pixel_index
+            inside = image[px]
+            paint(inside, pose.origin_m, dirs, depth[px], self.decals,
+                  light.reference_distance_m, light.exposure)  # fmt: skip
+            paint_beacons(inside, pose.origin_m, dirs, depth[px], self.beacons,
+                          light.reference_distance_m, light.exposure)  # fmt: skip
+            image[px] = inside
         shape = (cam.height_px, cam.width_px)
         return Frame(image.reshape(*shape, 3), depth.reshape(shape), face.reshape(shape))
 

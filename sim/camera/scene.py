@@ -110,7 +110,8 @@ class MucosaScene:
         return len(self.faces)
 
     def cast(self, origin_m: np.ndarray, directions: np.ndarray) -> Hits:
-        """First hits of rays from one ``origin_m`` [m] along unit ``directions`` (n, 3)."""
+        """First hits of rays from ``origin_m`` [m] (one point, or (n, 3): one per ray) along
+        unit ``directions`` (n, 3)."""
         d = np.ascontiguousarray(directions, dtype=np.float32)
         o = np.empty_like(d)
         o[:] = (np.asarray(origin_m, dtype=float) - self._offset).astype(np.float32)

@@ -78,7 +78,8 @@ class ControllerConfig:
         max_force_n: Bound on ‖f_d‖, the total force the PID asks for [N] (the paper's
             force-pose maps use 0.3 mN).
         integral_limit_n: Anti-windup bound on the integral term's force [N].
-        weights: Diagonal of W in ‖W δq‖ ≤ r (eq. 22).
+        weights: Diagonal of W in ‖W δq‖ ≤ r (eq. 22): one per joint, or one weight shared by
+            every joint (all equal: the default's six ones fit any arm; see :func:`joint_weights`).
         r_rad_s: The bound r as a rate: each tick allows ‖W δq‖ ≤ r / rate [rad]. The paper
             used 60°/s on its MH5; on the UR5 here 90°/s (half the UR5's joint speed limit)
             halves the tracking error and the time heading is given up (measured on the
@@ -146,8 +147,8 @@ class ControllerConfig:
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise OutOfRangeError(name, value, "a non-negative finite number")
         w = np.asarray(self.weights, dtype=float)
-        if w.shape != (6,) or not np.isfinite(w).all() or (w <= 0).any():
-            raise OutOfRangeError("weights", self.weights, "6 positive finite weights")
+        if w.ndim != 1 or w.size == 0 or not np.isfinite(w).all() or (w <= 0).any():
+            raise OutOfRangeError("weights", self.weights, "positive finite weights")
         if not isinstance(self.heading_loop, HeadingLoopGains):
             raise OutOfRangeError("heading_loop", self.heading_loop, "a HeadingLoopGains")
 
@@ -205,6 +206,18 @@ class ControlStep:
     limited: bool
     heading_reference: np.ndarray | None = None
     heading_error_estimate_rad: float | None = None
+
+
+def joint_weights(weights: tuple[float, ...], n_joints: int) -> np.ndarray:
+    """The diagonal of W for an arm of ``n_joints``: ``weights`` itself when it has one entry
+    per joint, its value on every joint when all its entries are equal (a uniform weighting,
+    such as the default, fits any arm), else :class:`ShapeError`."""
+    w = np.asarray(weights, dtype=float)
+    if w.size == n_joints:
+        return w
+    if w.size and bool(np.all(w == w[0])):
+        return np.full(n_joints, w[0])
+    raise ShapeError("weights", weights, f"{n_joints} weights, one per joint of the arm")
 
 
 def _norm(v: np.ndarray) -> float:
@@ -275,13 +288,18 @@ class CapsuleController:
     def _derive_from_config(self) -> None:
         cfg = self.config
         self._heading_loop.gains = cfg.heading_loop
-        self._w_inv = 1.0 / np.asarray(cfg.weights, dtype=float)
+        self._w_inv = 1.0 / joint_weights(cfg.weights, self.arm.n_joints)
         self._unweighted = bool(np.all(self._w_inv == 1.0))
         # The limits _limit enforces, as floats: [rad] with the margin, [rad] per tick.
         margin = cfg.joint_margin_rad
         self._q_lo = (self.arm.q_lower_rad + margin).tolist()
         self._q_hi = (self.arm.q_upper_rad - margin).tolist()
         self._dq_cap = (self.arm.qd_max_rad_s * cfg.period_s).tolist()
+
+    @property
+    def joint_weights(self) -> np.ndarray:
+        """The diagonal of W on this arm's joints (:func:`joint_weights` of the config's)."""
+        return 1.0 / self._w_inv
 
     def step_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The live limits :meth:`joint_step` enforces, for a compiled copy of the step

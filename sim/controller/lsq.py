@@ -166,7 +166,8 @@ def solve_step(
         A: (m, n) heading rows; b: (m,) desired heading change (cost (23)).
         B: (p, n) force rows with n ≥ p + 1; c: (p,) desired force change (equality (24)).
         r: Bound on ‖v‖ (25), > 0.
-        rank_rtol, rank_atol: Rank tolerances on σ_min(B), relative to σ_max(B) and absolute.
+        rank_rtol: Rank tolerance on σ_min(B), relative to σ_max(B).
+        rank_atol: Absolute rank tolerance on σ_min(B).
         damping: λ ≥ 0 (dimension of A², per unit of v²).
 
     Raises:
@@ -260,7 +261,8 @@ def minimize_on_sphere(
     :func:`solve_step` settles before calling here; the branch serves indefinite λ.
 
     Args:
-        lam, g: Eigenvalues and the rotated linear term, of the same nonzero length.
+        lam: Eigenvalues, of nonzero length.
+        g: The rotated linear term, of the same length.
         rho: Sphere radius ≥ 0.
         mu_floor: Extra lower bound on μ. With 0 the result is also the minimizer over the
             ball ‖y‖ ≤ ρ, provided the caller knows that the free minimizer lies outside it.

@@ -5,8 +5,14 @@ singular-transition, singular-ushape) or ``all``. Each writes ``metrics.json`` a
 (paths in the x–z and y–z planes, errors, w, and joint speeds for the singular cases); ``all``
 writes one folder per experiment, RCM at 30/60/90 Hz, and ``summary.md``.
 
+``--arm NAME`` (ur3, ur5, ur10, panda, xarm7, kinova) or ``--arm-urdf FILE --arm-tip FRAME``
+runs them with another arm (:mod:`sim.arm.registry`).
+
 ``python -m sim.experiments visualization --out DIR`` measures the coverage lost when heading is
 given up, inside the stomach (:mod:`sim.experiments.visualization`).
+
+``--mcap`` also writes each run as an MCAP file with Foxglove's schemas (DIR/runs/VARIANT.mcap:
+the joints, the frames, w and the errors; :mod:`sim.experiments.mcap_log`).
 
 ``--heading-sensing`` gives the localizer a heading channel (σ ``--heading-noise-deg`` per axis)
 and closes the heading loop on the filtered estimate. A single experiment then runs closed loop;
@@ -20,6 +26,13 @@ settings (see :mod:`sim.experiments.sweep`, ``sweep --help``).
 coverage exam in the stomach (:mod:`sim.experiments.exam`); ``exam-sweep --out DIR --variants N
 --seeds K [--executor local|dask] [--address ...]`` runs it over variants and seeds
 (:mod:`sim.experiments.exam_sweep`).
+
+``python -m sim.experiments drills --seeds N --out DIR`` runs the expert's reference on each
+training drill (:mod:`sim.experiments.drills`).
+
+``python -m sim.experiments arms --out DIR`` compares the arms of the registry: RCM tracking,
+the share of headings and of the lumen with w at or above the threshold
+(:mod:`sim.experiments.arms`).
 """
 
 from __future__ import annotations
@@ -33,6 +46,9 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
+from sim.arm.model import ArmMagnet
+from sim.arm.options import add_arm_arguments, check_arm_arguments
+from sim.errors import MagcapError
 from sim.experiments.runner import RunSettings
 from sim.experiments.suite import EXPERIMENTS, rcm_rates, run_experiment
 from sim.experiments.summary import CLOSED_LOOP_DIR, summary_markdown
@@ -63,6 +79,14 @@ def main(argv: list[str] | None = None) -> int:
         return exam_sweep_main(argv[1:])
     if argv and argv[0] == "exam":
         return _exam(argv[1:])
+    if argv and argv[0] == "arms":  # the arms side by side: sim/experiments/arms.py
+        from sim.experiments.arms import main as arms_main
+
+        return arms_main(argv[1:])
+    if argv and argv[0] == "drills":  # the drills' expert reference: sim/experiments/drills.py
+        from sim.experiments.drills import main as drills_main
+
+        return drills_main(argv[1:])
     if (
         argv and argv[0] == "visualization"
     ):  # the camera's experiment: sim/experiments/visualization.py
@@ -71,7 +95,17 @@ def main(argv: list[str] | None = None) -> int:
         return visualization_main(argv[1:])
     parser = argparse.ArgumentParser(prog="python -m sim.experiments", description=__doc__)
     parser.add_argument(
-        "name", choices=[*EXPERIMENTS, "all", "sweep", "exam", "exam-sweep", "visualization"]
+        "name",
+        choices=[
+            *EXPERIMENTS,
+            "all",
+            "sweep",
+            "exam",
+            "exam-sweep",
+            "visualization",
+            "drills",
+            "arms",
+        ],
     )
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--localization-hz", type=float, default=90.0)
@@ -81,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--control-hz", type=float, default=25.0)
     parser.add_argument("--settle-s", type=float, default=20.0, help="lift-off and settling time")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes for 'all'")
+    add_arm_arguments(parser)
     parser.add_argument(
         "--heading-sensing",
         action="store_true",
@@ -89,7 +124,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--heading-noise-deg", type=float, default=1.0, help="heading σ per axis [°] (1)"
     )
+    parser.add_argument(
+        "--mcap",
+        action="store_true",
+        help="also write each run as MCAP with Foxglove's schemas (DIR/runs/<variant>.mcap)",
+    )
     args = parser.parse_args(argv)
+    check_arm_arguments(parser, args)
     if not 1.0 <= args.localization_hz <= 1000.0:
         parser.error(f"--localization-hz must be in [1, 1000], got {args.localization_hz}")
     if not 0.0 <= args.noise_mm <= 50.0:
@@ -109,7 +150,15 @@ def main(argv: list[str] | None = None) -> int:
         settle_s=args.settle_s,
         heading_sensing=args.heading_sensing,
         heading_noise_std_rad=math.radians(args.heading_noise_deg),
+        mcap=args.mcap,
+        arm=args.arm,
+        arm_urdf=args.arm_urdf,
+        arm_tip=args.arm_tip,
     )
+    try:  # a bad arm is said once, in a line, before any run starts
+        ArmMagnet(settings.params())
+    except MagcapError as error:
+        parser.error(str(error))
     start = time.perf_counter()
     if args.name != "all":
         _, metrics = _one((args.name, args.out, settings))

@@ -44,6 +44,10 @@ class RunSettings:
         heading_sensing: The localizer also measures heading and the controller closes the
             heading loop on its estimate (closed loop); False is the paper's open loop.
         heading_noise_std_rad: σ of the measured heading per tangent axis [rad].
+        mcap: Also write each run as MCAP (``DIR/runs/<variant>.mcap``,
+            :mod:`sim.experiments.mcap_log`).
+        arm, arm_urdf, arm_tip: The arm (``--arm NAME``, or ``--arm-urdf FILE --arm-tip
+            FRAME``); None = the parameter file's (the UR5).
     """
 
     localization_hz: float = 90.0
@@ -58,6 +62,14 @@ class RunSettings:
     scene: Scene = Scene.TANK
     heading_sensing: bool = False
     heading_noise_std_rad: float = HEADING_NOISE_STD_RAD
+    mcap: bool = False
+    arm: str | None = None
+    arm_urdf: str | None = None
+    arm_tip: str | None = None
+
+    def params(self) -> Params:
+        """The parameter file's parameters with this run's arm."""
+        return load_params(arm=self.arm, arm_urdf=self.arm_urdf, arm_tip=self.arm_tip)
 
 
 def simulation_config(settings: RunSettings) -> SimulationConfig:
@@ -77,7 +89,7 @@ def simulation_config(settings: RunSettings) -> SimulationConfig:
 
 
 def simulation_for(settings: RunSettings, params: Params | None = None, arm=None) -> Simulation:
-    return Simulation(params or load_params(), simulation_config(settings), arm=arm)
+    return Simulation(params or settings.params(), simulation_config(settings), arm=arm)
 
 
 def _controller_config(settings: RunSettings) -> ControllerConfig:
@@ -120,7 +132,9 @@ def run_maneuver(
         log.w.append(snap.w)
         log.q_rad.append(snap.q_rad)
         log.qd_rad_s.append(
-            sim.last_step.dq_rad / period if sim.last_step is not None else np.zeros(6)
+            sim.last_step.dq_rad / period
+            if sim.last_step is not None
+            else np.zeros(sim.arm.n_joints)
         )
         log.sacrificed.append(snap.heading_sacrificed)
     return log, time.perf_counter() - start

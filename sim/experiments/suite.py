@@ -69,8 +69,20 @@ def run_experiment(name: str, out: Path, settings: RunSettings) -> dict:
     for var in variants(name):
         sim = simulation_for(settings)
         maneuver = make_maneuver(name, sim.arm, sim.params, **var.kwargs)
-        log, wall = run_maneuver(sim, maneuver, settings, weights=var.weights)
+        # The maneuver's W is the variant's on this arm's joints (make_maneuver's w3).
+        weights = maneuver.weights if var.weights is not None else None
+        log, wall = run_maneuver(sim, maneuver, settings, weights=weights)
         logs[var.label] = log
+        if settings.mcap:
+            from sim.experiments.mcap_log import run_file_name, run_metadata, write_run_mcap
+
+            write_run_mcap(
+                out / "runs" / run_file_name(var.label),
+                log,
+                sim.arm,
+                sim.params.arm.flange_frame,
+                run_metadata(name, var.label, settings),
+            )
         per_run[var.label] = run_metrics(log, wall)
         wall_total += wall
         sim_total += per_run[var.label]["sim_seconds"]
@@ -105,6 +117,8 @@ def run_experiment(name: str, out: Path, settings: RunSettings) -> dict:
             if settings.heading_damping is not None
             else ControllerConfig().heading_damping,
             "heading_sensing": settings.heading_sensing,
+            "arm": sim.arm.name,
+            "joints": sim.arm.joint_names,
             "heading_noise_deg": math.degrees(settings.heading_noise_std_rad)
             if settings.heading_sensing
             else None,

@@ -109,8 +109,8 @@ def _wrist_joints(model: pin.Model, dist: DistortionParams) -> tuple[tuple[int, 
     key = (id(model), dist)
     if key not in _WRIST_CACHE:
         _WRIST_CACHE[key] = tuple(
-            (model.getJointId(name), np.asarray(offset, dtype=float))
-            for name, offset, _ in dist.points()
+            (model.njoints - from_last, np.asarray(offset, dtype=float))
+            for from_last, offset, _ in dist.points()
         )
     return _WRIST_CACHE[key]
 

@@ -17,9 +17,9 @@ import pinocchio as pin
 
 from sim.arm.ik import solve_magnet_ik
 from sim.arm.model import ArmMagnet
+from sim.arm.placement import hover_point_m
 from sim.errors import InvalidInputError
 from sim.gate import predict_holding_configuration
-from sim.magnetics.dipole import equilibrium_distance
 from sim.params import Params
 from sim.scenario import maneuvers as mv
 from sim.scenario.maneuvers import Maneuver, ManeuverName, Reference
@@ -64,12 +64,7 @@ class SingularHeading:
 def hover_configuration(arm: ArmMagnet, params: Params, heading: np.ndarray = DOWN) -> np.ndarray:
     """Joint angles that levitate the capsule at the tank centre, pointing along ``heading``."""
     centre = np.asarray(params.scene.tank_center_m)
-    d = equilibrium_distance(
-        params.actuator.dipole_moment_a_m2,
-        params.capsule.dipole_moment_a_m2,
-        params.capsule.apparent_weight_n,
-    )
-    q = solve_magnet_ik(arm, centre + [0.0, 0.0, d], DOWN).q_rad
+    q = solve_magnet_ik(arm, hover_point_m(params), DOWN).q_rad
     if np.allclose(heading, DOWN):
         return q
     return predict_holding_configuration(arm, params, q, centre, np.asarray(heading, float)).q_rad
@@ -145,7 +140,8 @@ def make_maneuver(name: ManeuverName | str, arm: ArmMagnet, params: Params, **kw
         return mv.rcm(centre + [0, 0, 0.01], **kw)
     sing = find_singular_heading(arm, params)
     w3 = kw.pop("w3", SINGULAR_W3)
-    weights = (1.0, 1.0, 1.0, float(w3), 1.0, 1.0)
+    # W on this arm's joints: w3 on joint index 3 (the UR5's wrist 1), 1 elsewhere.
+    weights = tuple(float(w3) if i == 3 else 1.0 for i in range(arm.n_joints))
     if kind is ManeuverName.SINGULAR_LEVITATE:
         return mv.hold(kind, centre, sing.heading, kw.get("duration_s", 30.0), weights=weights)
     if kind is ManeuverName.SINGULAR_TRANSITION:

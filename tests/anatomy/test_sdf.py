@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import igl
 import numpy as np
 import pytest
@@ -136,11 +134,14 @@ def test_mesh_grid_checks_its_spacing() -> None:
         mesh_grid(v, np.array([[0, 1, 2]]), 0.0, 0.01)
 
 
-def test_shipped_grid_loads_from_its_cache_fast() -> None:
+def test_shipped_grid_loads_from_its_cache() -> None:
+    """The cache is written and read back to the same grid (its load time is the bench's
+    ``stomach_sdf_cache_load_s``)."""
     from sim.anatomy.assets import SDF_CACHE, STOMACH_DIR, stomach_sdf
 
     default_stomach_sdf()  # built (or read) once
     assert (STOMACH_DIR / SDF_CACHE).exists()
-    t0 = time.perf_counter()
-    stomach_sdf(default_stomach(), STOMACH_DIR / SDF_CACHE)
-    assert time.perf_counter() - t0 < 2.0
+    loaded = stomach_sdf(default_stomach(), STOMACH_DIR / SDF_CACHE)
+    built = default_stomach_sdf()
+    probe = np.array([[0.0, 0.0, 0.0], [0.01, -0.02, 0.03]]) + default_stomach().home_m
+    assert np.array_equal(loaded.distance_m(probe), built.distance_m(probe))

@@ -10,11 +10,16 @@ from __future__ import annotations
 import threading
 import time
 
+import msgspec
 import zenoh
 
 from server import protocol as proto
 from server.zenoh_config import backend_config
 from tests.server.test_protocol import example_state
+
+LINEAR_SPEED = 0.01
+"""The speed limits the fake backend states [m/s, rad/s]."""
+ANGULAR_SPEED = 0.5
 
 
 class FakeBackend:
@@ -40,7 +45,10 @@ class FakeBackend:
         seq = 0
         while not self._stop.is_set():
             seq += 1
-            self.publisher.put(proto.encode(example_state(seq)))
+            state = msgspec.structs.replace(
+                example_state(seq), max_linear_speed=LINEAR_SPEED, max_angular_speed=ANGULAR_SPEED
+            )
+            self.publisher.put(proto.encode(state))
             time.sleep(self.period_s)
 
     def _on_query(self, query: zenoh.Query) -> None:

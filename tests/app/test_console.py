@@ -1,4 +1,4 @@
-"""The console's glue without a browser: refusals logged once, held jogs paced and ended."""
+"""The console's glue without a browser: refusals logged once, held drives paced and ended."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from app.console import Console
 from server import protocol as proto
 from server.zenoh_config import client_config
 from sim.params import Params
-from tests.app.fake_backend import FakeBackend
+from tests.app.fake_backend import LINEAR_SPEED, FakeBackend
 from tests.server.test_zenoh_config import free_port, wait_for
 
 TAB = "console-unit.0"
@@ -58,28 +58,41 @@ def test_a_refusal_is_logged_with_its_reason_and_w(setup) -> None:
     assert len(console.refusals) == 1
 
 
-def test_a_hold_is_refreshed_by_the_console_until_released(setup) -> None:
+def twists(backend: FakeBackend) -> list[proto.TwistCommand]:
+    return [c for n, c in backend.commands if n is proto.CommandName.TWIST]
+
+
+def test_a_held_drive_is_refreshed_by_the_console_and_stopped_by_a_zero_twist(setup) -> None:
     console, backend = setup
-    console.hold_tick(TAB, UP, 0.001, proto.JogFrame.WORLD)
+    console.drive_tick(TAB, UP, proto.JogFrame.WORLD, 0.5)
     time.sleep(0.35)
-    console.hold_tick(TAB, UP, 0.001, proto.JogFrame.WORLD)  # the browser's next, late tick
+    console.drive_tick(TAB, UP, proto.JogFrame.WORLD, 0.5)  # the browser's next, late tick
     time.sleep(0.3)
-    console.end_hold(TAB, UP)
-    held = [c for c in jogs(backend) if c.hold]
-    assert len(held) >= 5, "refreshes should come every 0.1 s, browser ticks or not"
-    assert all(c.delta == jog.held_delta(UP, 0.001, 25.0) for c in held)
-    # A refresh queued before the release is sent or dropped within its expiry; after that,
-    # nothing more comes.
-    time.sleep(proto.HOLD_TIMEOUT_S)
-    n = len(jogs(backend))
+    console.end_drive(TAB)
+    stop = wait_for(
+        lambda: (t := twists(backend)) and not any(t[-1].linear) and t[-1], "the zero twist"
+    )
+    driving = twists(backend)[:-1]
+    # 0.65 s at TWIST_REFRESH_S (0.05 s): 13 refreshes on an idle machine; a loaded one drops
+    # some of them (their validity passed in the queue), never most.
+    assert len(driving) >= 6, "refreshes should come every 0.05 s, browser ticks or not"
+    assert all(c.linear == (0.0, 0.0, 0.5 * LINEAR_SPEED) for c in driving)
+    assert all(c.angular == (0.0, 0.0, 0.0) and c.frame is proto.JogFrame.WORLD for c in driving)
+    seqs = [c.seq for c in twists(backend)]
+    assert seqs == sorted(set(seqs)), "seq must increase"
+    assert stop.angular == (0.0, 0.0, 0.0)
+    n = len(twists(backend))
     time.sleep(0.4)
-    assert len(jogs(backend)) == n, "no refresh after the release"
+    assert len(twists(backend)) == n, "nothing after the stop"
+    assert console.driver.active(TAB) is None
 
 
-def test_a_hold_whose_browser_went_quiet_expires(setup) -> None:
+def test_a_drive_whose_browser_went_quiet_stops_with_a_zero_twist(setup) -> None:
     console, backend = setup
-    console.hold_tick(TAB, UP, 0.001, proto.JogFrame.WORLD)
+    console.drive_tick(TAB, UP, proto.JogFrame.WORLD, 1.0)
     time.sleep(jog.HOLD_GRACE_S + 0.3)
-    n = len(jogs(backend))
+    last = twists(backend)[-1]
+    assert last.linear == (0.0, 0.0, 0.0), "the expired drive ends with a stop"
+    n = len(twists(backend))
     time.sleep(0.4)
-    assert len(jogs(backend)) == n
+    assert len(twists(backend)) == n

@@ -29,15 +29,6 @@ def test_heading_steps_are_radians_about_x_and_y() -> None:
     assert yaw.delta(jog.step_si(yaw.kind, "10")) == pytest.approx((0, math.radians(10), 0))
 
 
-@pytest.mark.parametrize("rate_hz", [25.0, 50.0, 10.0])
-def test_held_delta_moves_steps_per_second_at_the_backend_rate(rate_hz: float) -> None:
-    """The control rate is the backend's (``State.control_rate_hz``), not a guess."""
-    button = jog.POSITION_BUTTONS[0]
-    per_tick = jog.held_delta(button, 0.001, rate_hz)[0]
-    assert per_tick * rate_hz == pytest.approx(jog.HOLD_STEPS_PER_S * 0.001)
-    assert per_tick == pytest.approx(jog.HOLD_STEPS_PER_S * 0.001 / rate_hz)
-
-
 def test_the_buttons_are_the_protocol_list() -> None:
     """The console's buttons and the backend's preview come from one list."""
     labels = [b.label for b in (*jog.POSITION_BUTTONS, *jog.HEADING_BUTTONS)]
@@ -50,7 +41,7 @@ def test_a_click_is_not_a_hold() -> None:
     assert tracker.click(0.08)  # released quickly: one step
 
 
-def test_a_hold_sends_held_jogs_and_swallows_its_click() -> None:
+def test_a_hold_is_told_from_a_click_and_swallows_its_click() -> None:
     tracker = jog.HoldTracker()
     sent = [tracker.tick(0.1 * k) for k in range(10)]
     assert sent[: jog.HOLD_START_TICKS - 1] == [False] * (jog.HOLD_START_TICKS - 1)
@@ -68,6 +59,15 @@ def test_a_lost_release_does_not_leak_into_the_next_press() -> None:
     # No click came (released outside the page); a new press a second later is a new press.
     assert not tracker.tick(1.5)
     assert tracker.click(1.55)
+
+
+def test_a_late_release_of_a_hold_adds_no_step() -> None:
+    # The click ending a hold reached the console well after the last tick (a browser that
+    # stalled): it still ends the hold, it is not a step.
+    tracker = jog.HoldTracker()
+    assert tracker.tick(0.0) is False
+    assert any(tracker.tick(0.1 * k) for k in range(1, 10))
+    assert not tracker.click(0.9 + 2 * jog.HOLD_GAP_S)
 
 
 def test_ticks_delivered_in_a_burst_are_no_hold() -> None:

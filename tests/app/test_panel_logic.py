@@ -1,24 +1,10 @@
-"""The panel's pure helpers: the gate's colour zones, heading angles, refusal texts."""
+"""The panel's pure helpers: heading angles, refusal texts."""
 
 from __future__ import annotations
 
 import pytest
 
-from app.panel import GateZone, Refusal, gate_zone, heading_angles_deg
-
-
-@pytest.mark.parametrize(
-    ("w", "threshold", "zone"),
-    [
-        (10.0, 2.0, GateZone.COMFORTABLE),
-        (3.0, 2.0, GateZone.NEAR),
-        (2.1, 2.0, GateZone.AT_GATE),
-        (1.0, 2.0, GateZone.AT_GATE),
-        (0.01, 0.0, GateZone.COMFORTABLE),  # threshold 0: no gate
-    ],
-)
-def test_gate_zones(w: float, threshold: float, zone: GateZone) -> None:
-    assert gate_zone(w, threshold) is zone
+from app.panel import Refusal, heading_angles_deg
 
 
 def test_heading_angles() -> None:
@@ -30,3 +16,28 @@ def test_heading_angles() -> None:
 def test_refusal_w_text() -> None:
     assert Refusal(0.0, "a", "jog +Z", "gate", 0.83, 0.41).w_text() == "w now 0.83 → predicted 0.41"
     assert Refusal(0.0, "a", "reset", "not holder").w_text() == ""
+
+
+def test_joint_labels_follow_the_arm() -> None:
+    import msgspec
+
+    from app.panel import UR_JOINT_LABELS, joint_labels
+    from tests.server.test_protocol import example_state
+
+    ur5 = example_state()
+    assert joint_labels(ur5) == UR_JOINT_LABELS
+    names = tuple(f"panda_joint{i}" for i in range(1, 8))
+    panda = msgspec.structs.replace(ur5, q=(0.0,) * 7, joint_names=names, arm="panda")
+    assert joint_labels(panda) == names
+    unnamed = msgspec.structs.replace(panda, joint_names=())
+    assert joint_labels(unnamed) == tuple(f"joint {i}" for i in range(1, 8))
+
+
+def test_the_weights_field_reads_any_number_of_joints() -> None:
+    from app.panel import format_weights, parse_weights
+
+    assert parse_weights("1, 2.5 3,0.25") == (1.0, 2.5, 3.0, 0.25)
+    assert parse_weights(format_weights((1.0,) * 7)) == (1.0,) * 7
+    assert format_weights((0.123456, 2.0)) == "0.1235, 2"
+    for bad in ("", "1, x", "1, nan", "inf"):
+        assert parse_weights(bad) is None, bad

@@ -143,3 +143,41 @@ def test_a_stomach_state_shows_the_stomach_and_its_body_and_hides_the_tank(
         assert all(n.visible for n in scene._tank_nodes) and not any(n.visible for n in nodes)
     finally:
         server.stop()
+
+
+def test_the_drills_target_is_drawn_labelled_and_hidden_when_done(urdf, params: Params) -> None:
+    import msgspec
+
+    from app.drill_target import LABEL_RISE_M
+    from server import protocol as proto
+    from sim.training.drills import COMPASS_TOLERANCE_M, DrillName
+
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        scene = ConsoleScene(server, params, urdf)
+        state = example_state()
+        scene.update(state)
+        assert state.drill is None and scene.drill_target.sphere is None
+        north = (0.45, 0.075, -0.2)
+        drill = proto.DrillStatus(
+            name=DrillName.COMPASS, trainee="t", seed=0, elapsed_s=1.0, limit_s=60.0,
+            found=0, total=4, target_position=north, done=False, passed=None,
+            target_label="N",
+        )  # fmt: skip
+        scene.update(msgspec.structs.replace(state, drill=drill))
+        sphere = scene.drill_target.sphere
+        assert sphere is not None and sphere.radius == COMPASS_TOLERANCE_M
+        np.testing.assert_allclose(sphere.position, north)
+        label = scene.drill_target.label
+        assert label.visible and label.text == "N"
+        np.testing.assert_allclose(label.position, np.add(north, (0.0, 0.0, LABEL_RISE_M)))
+        east = msgspec.structs.replace(drill, target_position=(0.525, 0.0, -0.2), found=1,
+                                       target_label="E")  # fmt: skip
+        scene.update(msgspec.structs.replace(state, drill=east))
+        np.testing.assert_allclose(scene.drill_target.sphere.position, east.target_position)
+        assert scene.drill_target.label.text == "E"
+        done = msgspec.structs.replace(east, target_position=None, target_label=None, done=True)
+        scene.update(msgspec.structs.replace(state, drill=done))
+        assert scene.drill_target.sphere is None and not scene.drill_target.label.visible
+    finally:
+        server.stop()

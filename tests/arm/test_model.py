@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.arm.model import N_JOINTS, ArmMagnet
+from sim.arm.model import ArmMagnet
 from sim.arm.system import system_jacobians
 from sim.errors import NonFiniteError, ShapeError
 from sim.magnetics.dipole import actuation_map
@@ -23,8 +23,8 @@ def random_q(arm: ArmMagnet, rng: np.random.Generator) -> np.ndarray:
 
 def fd_columns(fun, q: np.ndarray) -> np.ndarray:
     cols = []
-    for i in range(N_JOINTS):
-        d = np.zeros(N_JOINTS)
+    for i in range(q.size):
+        d = np.zeros(q.size)
         d[i] = STEP_RAD
         cols.append((fun(q + d) - fun(q - d)) / (2 * STEP_RAD))
     return np.stack(cols, axis=1)
@@ -63,7 +63,7 @@ def test_robot_jacobian_matches_finite_differences(arm: ArmMagnet) -> None:
         rot = arm.magnet_pose(q).rotation
         fd_r = fd_columns(lambda x: arm.magnet_pose(x).rotation.ravel(), q)
         omega = []
-        for i in range(N_JOINTS):
+        for i in range(arm.n_joints):
             s = fd_r[:, i].reshape(3, 3) @ rot.T
             omega.append([s[2, 1], s[0, 2], s[1, 0]])
         worst = max(worst, rel(jac[3:], np.array(omega).T))

@@ -36,6 +36,9 @@ CHROMIUM_ARGS = [
 ]
 START_TIMEOUT_S = 60.0
 """Generous: two cores shared by the backend, the console and a software-rendering browser."""
+CONNECT_TIMEOUT_S = 120.0
+"""Until a new page reads "connected": a hang detector. The backend's start is 4–5 s on a quiet
+machine and 35 s or more under the parallel test phase, where a console and Chromium share it."""
 VIEWPORT = {"width": 1000, "height": 650}
 
 
@@ -159,6 +162,7 @@ class StateProbe:
         """States of new content received (:func:`server.protocol.is_new_content`)."""
         self._lock = threading.Lock()
         self._history: list[proto.State] = []
+        self._moves: list[tuple[float, proto.Vec3, proto.Vec3]] = []
         self._sub = self.session.declare_subscriber(proto.KEY_STATE, self._on_state)
         self.token: str | None = None
         """The lease token of :meth:`take_lease` (None before)."""
@@ -176,6 +180,17 @@ class StateProbe:
             self.state = state
             self._history.append(state)
             del self._history[:-2000]
+            last = self._moves[-1][1:] if self._moves else None
+            target = (state.target_position, state.target_heading)
+            if target != last:
+                self._moves.append((time.monotonic(), *target))
+                del self._moves[:-2000]
+
+    def target_moves(self, since: float) -> list[tuple[float, proto.Vec3, proto.Vec3]]:
+        """Each change of the target (position, heading) that arrived at ``time.monotonic()``
+        ≥ ``since``, with its arrival time: what a subscriber saw, when it saw it."""
+        with self._lock:
+            return [m for m in self._moves if m[0] >= since]
 
     def since(self, t: float) -> list[proto.State]:
         """States with simulation time ≥ ``t``."""
@@ -222,7 +237,7 @@ def open_console(browser: Any, url: str) -> Any:
     page = browser.new_page(viewport=VIEWPORT)
     page.set_default_timeout(20_000)
     page.goto(url)
-    wait_status(page, "connected", timeout_s=45.0)
+    wait_status(page, "connected", timeout_s=CONNECT_TIMEOUT_S)
     page.get_by_text("applied state #").wait_for(timeout=20_000)
     close_software_notice(page)
     return page
@@ -270,6 +285,64 @@ def choose(page: Any, label: str, option: str) -> None:
     except Exception:
         page.keyboard.press("Escape")  # an open dropdown would cover the buttons below it
         listbox.wait_for(state="hidden", timeout=3_000)
+
+
+def center(locator: Any) -> tuple[float, float]:
+    """The centre of an element on the page (for real mouse events)."""
+    box = locator.bounding_box()
+    return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+
+def box_of(locator: Any, attempts: int = 10) -> dict[str, float] | None:
+    """The element's bounding box; a few tries, because an element whose HTML is replaced at
+    each camera frame can be detached between Playwright's lookup and its measure."""
+    for _ in range(attempts):
+        if (box := locator.bounding_box()) is not None:
+            return box
+        time.sleep(0.05)
+    return None
+
+
+_RECT_JS = """css => { const e = document.querySelector(css); if (!e) return null;
+  const r = e.getBoundingClientRect(); if (r.width <= 0 || r.height <= 0) return null;
+  return {x: r.x, y: r.y, width: r.width, height: r.height}; }"""
+
+
+def rect_of(page: Any, css: str, timeout_s: float = 10.0) -> dict[str, float] | None:
+    """The bounding box of the first element matching ``css``, measured in one script run:
+    lookup and measure in the same task, so an element whose HTML each camera frame replaces
+    cannot be detached in between (as it can between a locator's lookup and its measure).
+    None when no drawn element matches within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        box = page.evaluate(_RECT_JS, css)
+        if box is not None or time.monotonic() > deadline:
+            return box
+        time.sleep(0.05)
+
+
+def inside_viewport(page: Any, locator: Any) -> bool:
+    """Whether the element is drawn and wholly inside the viewport (reachable unscrolled).
+    ``locator``: a Playwright locator, or a CSS selector (see :func:`rect_of`)."""
+    box = rect_of(page, locator) if isinstance(locator, str) else box_of(locator)
+    size = page.viewport_size
+    return (
+        box is not None
+        and box["width"] > 0
+        and box["height"] > 0
+        and box["x"] >= 0
+        and box["y"] >= 0
+        and box["x"] + box["width"] <= size["width"] + 0.5
+        and box["y"] + box["height"] <= size["height"] + 0.5
+    )
+
+
+def text_input(page: Any, label: str) -> Any:
+    """viser's text input labelled ``label`` (its label has no ``for`` to an id: found by the
+    row holding both)."""
+    return page.locator(
+        f"xpath=//label[normalize-space()='{label}']/ancestor::div[.//input][1]//input"
+    )
 
 
 def take_control(page: Any, probe: StateProbe) -> str:

@@ -100,7 +100,7 @@ def test_camera_view_moves_with_the_capsule_and_the_checklist_advances(
             "() => [...document.querySelectorAll('.magcap-landmark')].map(e => e.dataset.landmark)"
         ),
         "the checklist",
-        30.0,
+        90.0,  # a hang detector: the first coverage report, then a slow UI tick, under load
     )
     assert labels == ["cardia", "fundus", "body", "angulus", "antrum", "pylorus"]
     assert stack.probe.take_lease(PROBE).accepted

@@ -74,7 +74,8 @@ def test_plus_z_moves_the_target_by_one_step(page: Any, stack: Stack) -> None:
     page.get_by_text(f"{1e3 * after.target_position[2]:7.1f}".strip()).first.wait_for()
 
 
-def test_holding_a_jog_button_moves_continuously(page: Any, stack: Stack) -> None:
+@pytest.mark.realtime  # a hold's start and stop are wall-clock behaviour
+def test_holding_a_jog_button_drives_continuously(page: Any, stack: Stack) -> None:
     h.take_control(page, stack.probe)
     if stack.probe.state.estop:
         go_home(page, stack)
@@ -85,7 +86,8 @@ def test_holding_a_jog_button_moves_continuously(page: Any, stack: Stack) -> Non
     page.mouse.down()
     page.wait_for_timeout(1500)
     page.mouse.up()
-    # Held at 2 steps/s for about 1.3 s (the hold starts at the third tick): well over a step.
+    # Held for about 1.3 s (the hold starts at the third tick), it drives a twist at the
+    # backend's speed limit (tests/browser/test_drive.py times the stop): well over a step.
     moved = (
         before
         - stack.probe.wait_state(
@@ -94,8 +96,8 @@ def test_holding_a_jog_button_moves_continuously(page: Any, stack: Stack) -> Non
     )
     assert moved > 1.5 * MM
 
-    # ... and it stops once released: the console stops refreshing (at the release, or
-    # HOLD_GRACE_S after the browser's last tick) and the backend's dead-man follows.
+    # ... and it stops once released: the console sends a zero twist at the release (or
+    # HOLD_GRACE_S after the browser's last tick), the backend's dead-man backs it up.
     def still() -> bool:
         x1 = stack.probe.state.target_position[0]
         time.sleep(0.5)

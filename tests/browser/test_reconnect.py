@@ -1,12 +1,14 @@
 """The console survives its backend: "disconnected" while it is gone, live again when it returns.
 
 Its own backend and console (the session's pair is left alone): the backend is stopped and
-started again on the same port, as on a fresh machine (an empty numba cache, so that it compiles
-its kernels), and the page says so, then recovers without a reload.
+started again on the same port with kernels to compile (a numba cache that lacks one module's,
+as after a change to it; an empty cache would spend a minute and a half compiling them all to
+show the same thing), and the page says so, then recovers without a reload.
 """
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 import subprocess
 from collections.abc import Iterator
@@ -17,6 +19,30 @@ import pytest
 
 from tests.browser import harness as h
 from tests.browser.conftest import Stack, start_stack, stop_stack
+
+#: The kernel module the restarted backend finds no cache for: the localization filter's, whose
+#: compilation takes long enough (seconds) for the page to show it.
+UNCACHED_MODULE = "ekf_kernel"
+
+
+def cache_without(dest: Path, module: str) -> tuple[int, int]:
+    """Fill ``dest`` (a ``NUMBA_CACHE_DIR``) with the tree's compiled kernels (numba's
+    ``__pycache__`` files under ``sim/``, laid out as numba's user-provided cache locator
+    names them) except ``module``'s; the counts of files copied and left out."""
+    copied = dropped = 0
+    for cache in (h.ROOT / "sim").glob("**/__pycache__"):
+        source_dir = cache.parent.resolve()
+        sub = dest / f"{source_dir.name}_{hashlib.sha1(str(source_dir).encode()).hexdigest()}"
+        for f in cache.iterdir():
+            if f.suffix not in (".nbi", ".nbc"):
+                continue
+            if f.name.startswith(module + "."):
+                dropped += 1
+                continue
+            sub.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(f, sub / f.name)
+            copied += 1
+    return copied, dropped
 
 
 @pytest.fixture
@@ -37,8 +63,12 @@ def test_backend_restart_shows_disconnected_then_starting_then_recovers(
         assert page.get_by_role("button", name="+Z", exact=True).is_disabled()
         stale = line.text_content()
 
-        # A first run: no compiled kernels in the cache, so the start takes tens of seconds.
-        fresh = {"NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+        # One module's kernels to compile (the rest load from the cache): seconds of start.
+        cache_dir = tmp_path / "numba-cache"
+        copied, dropped = cache_without(cache_dir, UNCACHED_MODULE)
+        if not dropped:  # a tree whose kernels were never compiled: every one compiles now
+            print(f"no cached {UNCACHED_MODULE} kernels: the backend compiles them all")
+        fresh = {"NUMBA_CACHE_DIR": str(cache_dir)}
         own_stack.backend = h.backend_proc(
             own_stack.zenoh_port, own_stack.backend.log_path.parent, env=fresh
         )

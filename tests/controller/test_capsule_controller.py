@@ -45,7 +45,8 @@ def test_step_meets_the_force_change_within_the_bound(arm, params, hover) -> Non
             unconstrained += 1
             assert step.force_residual_n < 1e-9
         assert (np.abs(step.dq_rad) <= arm.qd_max_rad_s / cfg.control_rate_hz + 1e-12).all()
-    assert unconstrained >= 10  # the force equality was checked, not skipped every time
+    # Seeds 0–19 (AMD EPYC): 15–27 of the 50 steps unconstrained; the bound is 2× the worst.
+    assert unconstrained >= 7  # the force equality was checked, not skipped every time
 
 
 def test_weighted_joint_is_held_back(arm, params, hover) -> None:

@@ -99,12 +99,15 @@ def test_constant_velocity_motion() -> None:
     pos_rms = rms(settled[:, :3])
     vel_rms = rms(settled[:, 3:])
     print(f"CV 90 Hz: pos RMS {pos_rms * 1e3:.3f} mm, vel RMS {vel_rms * 1e3:.3f} mm/s")
+    # Seeds 0–19 (AMD EPYC): position RMS 0.15–0.18 σ, first velocity RMS 6.1–15.6 mm/s,
+    # settled 0.11–0.13 mm/s, last second's 0.08–0.17 mm/s, 0–3 rejected; the bounds are 2× the
+    # worst.
     assert pos_rms < 0.5 * SIGMA_M
     # Velocity converges from a 5 mm/s initial error to well under 1 mm/s.
     assert rms(err[:9, 3:]) > 2e-3
     assert vel_rms < 0.5e-3
-    assert rms(err[-90:, 3:]) < 0.3e-3
-    assert ekf.rejected_count <= 5
+    assert rms(err[-90:, 3:]) < 0.35e-3
+    assert ekf.rejected_count <= 6
 
 
 def test_oscillator_with_true_model_beats_the_noise_and_is_consistent() -> None:
@@ -132,14 +135,18 @@ def test_oscillator_with_true_model_beats_the_noise_and_is_consistent() -> None:
         f"oscillator 90 Hz: pos RMS {pos_rms * 1e3:.3f} mm, vel RMS {vel_rms * 1e3:.3f} mm/s, "
         f"NEES mean {nees_mean:.2f} (runs {per_run.min():.2f}..{per_run.max():.2f})"
     )
-    assert pos_rms < 0.5 * SIGMA_M
-    assert vel_rms < 2.5e-3
-    assert vel_rms < 0.3 * first_vel
+    # 20 sets of 20 seeds (AMD EPYC; this one's 100–119, then 120–139, ..., 480–499): position
+    # RMS 0.32–0.33 σ, velocity RMS 1.23–1.29 mm/s and 0.08–0.17 of the first, NEES mean
+    # 5.69–6.28, outside the 99.9 % quantile 0.03–0.32 %; the bounds are 2× the worst (the
+    # NEES band 2× the worst set's distance from 6).
+    assert pos_rms < 0.66 * SIGMA_M
+    assert vel_rms < 2.6e-3
+    assert vel_rms < 0.34 * first_vel
     # NEES ~ χ²(6) if consistent: mean 6. Errors are correlated over time, so the band is
     # set by the run-to-run spread, not by 2·6/N.
-    assert 5.4 < nees_mean < 6.6
+    assert 5.35 < nees_mean < 6.65
     # Few samples of a consistent filter fall outside the χ²(6) 99.9 % quantile (22.46).
-    assert np.mean(np.concatenate(nees_all) > 22.46) < 0.005
+    assert np.mean(np.concatenate(nees_all) > 22.46) < 0.0065
 
 
 def test_covariance_stays_symmetric_positive_definite() -> None:
@@ -323,7 +330,8 @@ def test_delayed_measurements_nearly_match_on_time_fusion_for_a_nonlinear_model(
         late.update(z, SIGMA_M, t_measured_s=t_m)
     final_gap = np.linalg.norm(late.position_m - on_time.position_m)
     print(f"nonlinear, 50 ms late: final gap to on-time fusion {final_gap * 1e6:.2f} µm")
-    assert final_gap < 0.02 * SIGMA_M
+    # Seeds 0–19 (AMD EPYC): the gap 0.001–0.010 σ; the bound is 2× the worst.
+    assert final_gap < 0.021 * SIGMA_M
 
 
 def test_sensor_latency_history_beats_fusing_late_samples_as_current() -> None:
@@ -357,7 +365,9 @@ def test_sensor_latency_history_beats_fusing_late_samples_as_current() -> None:
         + ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in results.items())
         + " (60 ms latency except on time)"
     )
-    assert results["on time"] < 0.5 * SIGMA_M
+    # Seeds 0–19 for the truth, the sensor's 3 more (AMD EPYC): on time 0.39–0.47 σ; the bound
+    # is 2× the worst.
+    assert results["on time"] < 0.95 * SIGMA_M
     # 60 ms of prediction costs accuracy, whatever the method ...
     assert results["on time"] < results["history"]
     # ... but fusing at the measurement time costs much less than ignoring the latency.

@@ -82,8 +82,10 @@ def test_estimate_beats_the_sensor_on_the_real_plant(params) -> None:
     est, raw = settled[:, 1].mean(), settled[:, 2].mean()
     print(f"heading estimate error {est:.3f}°, raw measurements {raw:.3f}° (σ 1° per axis)")
     # The raw angle error is Rayleigh distributed: mean σ √(π/2) ≈ 1.25°.
+    # Seeds 0–19 (AMD EPYC): raw 1.21–1.28°, the estimate 0.55–0.62° and 0.45–0.50 of raw,
+    # 0–1 rejected; each bound 2× the worst but est < σ (1.6×), the claim itself, left as is.
     assert 1.1 < raw < 1.4
-    assert est < 0.6 * raw and est < math.degrees(SIGMA_RAD)
+    assert est < raw and est < math.degrees(SIGMA_RAD)
     assert filt.rejected_count <= 2
 
 
@@ -100,7 +102,9 @@ def test_the_torque_model_carries_the_estimate_through_a_measurement_gap(params)
     turned = angle_deg(rig.plant.heading, last_z)
     print(f"turned {turned:.1f}° in the gap; estimate error at its end {rows[-1, 1]:.2f}°")
     assert turned > 8.0  # a held measurement would be this far off
-    assert rows[-1, 1] < 1.5
+    # Seeds 0–19 (AMD EPYC): it turns 16.4° on each, the estimate ends 0.24–1.09° off; the
+    # bound is 2× the worst.
+    assert rows[-1, 1] < 2.2
     assert filt.time_since_update_s == pytest.approx(filt.t_s - gap_start, abs=0.02)
 
 

@@ -77,11 +77,13 @@ def test_noise_mean_and_std() -> None:
     err = np.array(z) - truth
     assert err.shape == (n, 3)
     std = err.std(axis=0, ddof=1)
+    # Seeds 0–19 (AMD EPYC), the worst axis: std within 0.3–1.3 % of σ, the mean 0.5–2.2
+    # standard errors, correlations 0.002–0.018; the bounds are 2× the worst.
     assert np.all(np.abs(std / sigma - 1.0) < 0.03), std / sigma
-    assert np.all(np.abs(err.mean(axis=0)) < 4 * sigma / math.sqrt(n))
+    assert np.all(np.abs(err.mean(axis=0)) < 4.5 * sigma / math.sqrt(n))
     # Axes are independent.
     corr = np.corrcoef(err.T)
-    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) < 0.03)
+    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) < 0.04)
 
 
 def test_zero_noise_is_exact() -> None:

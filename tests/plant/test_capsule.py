@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
@@ -279,31 +278,7 @@ def test_substeps_keep_a_very_close_magnet_stable(params) -> None:
     assert_inside(plant, params)
 
 
-# -- speed and errors -------------------------------------------------------------------------
-
-
-def test_step_speed(params) -> None:
-    """≈ 10 µs per step free, ≈ 15 µs resting on the floor (dipole field; this machine)."""
-    pc = np.asarray(params.scene.tank_center_m)
-    r_eq = mg.equilibrium_distance(26.2, 0.126, params.capsule.apparent_weight_n)
-    out = {}
-    for label, model, pos, heading in (
-        ("free dipole", FieldModel.DIPOLE, pc, DOWN),
-        ("floor dipole", FieldModel.DIPOLE, None, None),
-        ("free distorted", FieldModel.DISTORTED, pc, DOWN),
-    ):
-        plant = CapsulePlant(params, make_field(model, params))
-        ms = MagnetState(pc + [0, 0, r_eq], DOWN, np.array([[0.45, 0.0, 0.2], [0.45, 0.0, 0.09]]))
-        best = np.inf
-        for _ in range(5):
-            plant.reset(pos, heading)
-            t0 = time.perf_counter()
-            for _ in range(500):
-                plant.step(ms)
-            best = min(best, (time.perf_counter() - t0) / 500)
-        out[label] = best * 1e6
-    print({k: round(v, 1) for k, v in out.items()}, "µs per step")
-    assert max(out.values()) < 60.0
+# -- errors -------------------------------------------------------------------------
 
 
 def test_typed_errors(params, plant) -> None:

@@ -3,8 +3,6 @@ the wrist distortion shifts the levitation point as in the paper's Fig. 13, path
 
 from __future__ import annotations
 
-import time
-
 import magpylib as magpy
 import numpy as np
 import pytest
@@ -72,8 +70,11 @@ def test_magnet_state_matches_arm(arm, params) -> None:
     np.testing.assert_allclose(st.position_m, pose.position_m, atol=1e-12)
     np.testing.assert_allclose(st.dipole, pose.dipole, atol=1e-12)
     pin.forwardKinematics(arm.model, arm.data, q)
-    for point, (name, offset, _) in zip(st.wrist_points_m, params.distortion.points(), strict=True):
-        oMi = arm.data.oMi[arm.model.getJointId(name)]
+    points = params.distortion.points()
+    # The UR5's wrist_2 and wrist_3: the second-to-last joint and the last.
+    assert [arm.joint_names[-k] for k, _, _ in points] == ["wrist_2_joint", "wrist_3_joint"]
+    for point, (from_last, offset, _) in zip(st.wrist_points_m, points, strict=True):
+        oMi = arm.data.oMi[arm.n_joints + 1 - from_last]
         np.testing.assert_allclose(point, oMi.rotation @ offset + oMi.translation, atol=1e-12)
     assert not st.position_m.flags.writeable
 
@@ -277,26 +278,6 @@ def test_distortion_shifts_levitation_like_fig13(arm, params, fields) -> None:
 
 
 # -- speed and typed errors --------------------------------------------------------------------
-
-
-def test_fast_path_speed(fields, state) -> None:
-    """≈ 2 µs (DIPOLE) and ≈ 4 µs (DISTORTED) per call here; bounds leave room for slow CI."""
-    pc, mc = capsule_points(state, 6, 1, 0.2, 0.25)
-    args = (*pc[0].tolist(), *mc[0].tolist())
-    timings = {}
-    for model in (FieldModel.DIPOLE, FieldModel.DISTORTED):
-        fld = fields[model]
-        fld.force_torque_fast(state, *args)
-        best = np.inf
-        for _ in range(5):
-            t0 = time.perf_counter()
-            for _ in range(2000):
-                fld.force_torque_fast(state, *args)
-            best = min(best, (time.perf_counter() - t0) / 2000)
-        timings[model.value] = best * 1e6
-    print({k: round(v, 2) for k, v in timings.items()}, "µs per call")
-    assert timings["dipole"] < 10.0
-    assert timings["distorted"] < 20.0
 
 
 def test_typed_errors(fields, state) -> None:

@@ -24,27 +24,39 @@ def _axis_points(positions: np.ndarray, headings: np.ndarray, half_length: float
     return (positions[:, None, :] + z[None, :, None] * headings[:, None, :]).reshape(-1, 3)
 
 
+def _contact_events(in_contact: np.ndarray) -> int:
+    """How many times the capsule came into contact (a run of contact steps is one event)."""
+    return int(in_contact[0]) + int(np.sum(in_contact[1:] & ~in_contact[:-1]))
+
+
+@pytest.mark.parametrize("seed", range(4))
 def test_large_random_pushes_never_take_the_capsule_out_of_the_stomach(
-    stomach_plant: CapsulePlant,
+    stomach_plant: CapsulePlant, seed: int
 ) -> None:
-    """10⁴ steps under random forces of up to 50 mN (100 × its apparent weight), changed every
-    20 ms, from rest below home: every point of the capsule's axis stays inside the mesh by its
-    radius (exact point–mesh distance, libigl), to within the grid's and the sampling's error."""
+    """2500 steps (4 seeds: 10⁴ in all) under random forces of up to 50 mN (100 × its apparent
+    weight), changed every 20 ms, from rest below home: every point of the capsule's axis stays
+    inside the mesh by its radius (exact point–mesh distance, libigl), to within the grid's and
+    the sampling's error; and it really went places, touching the wall again and again.
+
+    The trajectory is chaotic (another CPU's floating point gives another one), so the claims
+    are on what every trajectory shows. Measured on seeds 0–23 (AMD EPYC): the deepest dip
+    −0.23 mm (bound −0.8 mm), at least 22 contacts (bound 10), a range of at least 77 mm
+    (bound 38 mm)."""
     plant = stomach_plant
     plant.reset()
-    rng = np.random.default_rng(12)
-    positions, headings, pushes = [], [], 0
-    for _ in range(500):
+    rng = np.random.default_rng(seed)
+    positions, headings, in_contact = [], [], []
+    for _ in range(125):
         push = rng.normal(size=3)
         push *= rng.uniform(0.0, 0.05) / np.linalg.norm(push)
-        pushes += 1
         for _ in range(20):
             plant.step(None, 1, external_force_n=push)
             s = plant.state
             positions.append(s.position_m)
             headings.append(s.heading)
-    assert pushes * 20 == 10_000
+            in_contact.append(bool(np.any(plant.last_force_n.contact != 0.0)))
     positions, headings = np.array(positions), np.array(headings)
+    assert len(positions) == 2500
     mesh = default_stomach()
     pts = _axis_points(positions, headings, plant.body.segment_half_length_m)
     d = igl.signed_distance(
@@ -52,9 +64,9 @@ def test_large_random_pushes_never_take_the_capsule_out_of_the_stomach(
     )[0]
     clearance = -d - plant.body.radius_m
     assert clearance.min() > -0.8e-3  # grid ≤ 0.36 mm + dip between axis samples ≤ 0.25 mm
-    # It really went places: touched the wall and travelled.
-    assert (clearance < 0.5e-3).mean() > 0.05
-    assert np.ptp(positions, axis=0).max() > 0.05
+    # It really went places: came into contact with the wall many times, and travelled.
+    assert _contact_events(np.array(in_contact)) >= 10
+    assert np.ptp(positions, axis=0).max() > 0.038
 
 
 def test_rolls_down_the_wall_below_home_without_gaining_energy(

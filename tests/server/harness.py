@@ -27,7 +27,9 @@ from server import protocol as proto
 from server.zenoh_config import client_config
 
 ROOT = Path(__file__).resolve().parents[2]
-READY_TIMEOUT_S = 30.0
+#: How long a backend may take to publish its first state: a hang detector, not a claim on start-up
+#: time (4–5 s on a quiet machine, 35 s and more under the parallel test phase's load).
+READY_TIMEOUT_S = 120.0
 
 
 def free_port() -> int:
@@ -131,6 +133,8 @@ class Client:
             self.session.declare_subscriber(proto.KEY_EVENTS, self._on_event),
         ]
         self._seq = 0
+        self.received = 0
+        """States received so far (``states`` keeps only the latest ``keep``)."""
         self.lease_token: str | None = None
         """The token of the lease this client took (sent with its lease-gated commands)."""
 
@@ -148,6 +152,7 @@ class Client:
         state = proto.decode_state(sample.payload)
         with self._lock:
             self._states.append((time.monotonic(), state))
+            self.received += 1
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         event = proto.decode_event(sample.payload)

@@ -39,9 +39,9 @@ def env(tmp_path_factory: pytest.TempPathFactory):
         yield op, fz
         # Alive, publishing at rate, nothing moved or changed.
         assert proc.alive(), proc.log()
-        n0 = len(op.states)
+        n0 = op.received
         time.sleep(1.0)
-        assert len(op.states) - n0 >= 50
+        assert op.received - n0 >= 50
         after = op.latest()
         assert after.target_position == before.target_position
         assert after.target_heading == before.target_heading

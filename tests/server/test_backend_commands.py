@@ -314,6 +314,7 @@ def test_a_preset_that_would_cross_the_threshold_is_refused_at_start(op: Client)
     go_home(op)
 
 
+@pytest.mark.realtime  # the backend must run at 5 × real time: not beside other workers
 def test_localization_loss_holds_the_arm_and_refuses_motion(tmp_path) -> None:
     """A scheduled outage (sim seconds 20 to 26): state says lost, the arm holds, then resumes."""
     args = ("--speed", "5", "--outage", "20:26")  # 4 s after the start, lost for > 1 s of wall

@@ -10,13 +10,9 @@ import pytest
 from server import protocol as proto
 from server.exam_driver import ExamDriver
 from sim.simulation import Simulation
-from tests.server import harness
 from tests.server.harness import Client, backend, levitating, wait_for
 
 pytestmark = pytest.mark.timeout(600)
-# The stomach scene's start-up (distance grid, kernels) on a loaded 2-core machine can take more
-# than the harness's default wait.
-harness.READY_TIMEOUT_S = max(harness.READY_TIMEOUT_S, 120.0)
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ from server import protocol as proto
 from server.deadman import DeadMan
 from tests.server.harness import ROOT, Client, backend, levitating
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.timeout(120), pytest.mark.realtime]
 
 REQUIRED = (
     "t", "q", "magnet_position", "magnet_dipole", "capsule_position", "capsule_heading",
@@ -208,7 +208,9 @@ def test_flood_of_bad_commands_keeps_state_at_rate(port: int) -> None:
         time.sleep(0.25)
         hz, states = state_rate_hz(c, 2.0)
         t.join()
-        assert counts["sent_hz"] >= 1000, counts
+        # A flood ten times the limiter's sustained rate at least (the sending process reaches
+        # 970–1500 per second depending on the machine; 757 on a loaded one).
+        assert counts["sent_hz"] >= 500, counts
         print(f"state under a flood of {counts['sent_hz']}/s: {hz:.1f} Hz of new content")
         assert hz >= 95.0, (hz, counts)
         replied = sum(v for k, v in counts.items() if k not in ("sent", "sent_hz"))

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from server import protocol as proto
-from tests.server.harness import BackendProcess, Client, free_port, wait_for
+from tests.server.harness import READY_TIMEOUT_S, BackendProcess, Client, free_port, wait_for
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = pytest.mark.timeout(300)
 
 
 def _all_threads_stopped(pid: int) -> bool:
@@ -32,7 +32,7 @@ def test_client_survives_a_backend_kill_and_restart(tmp_path) -> None:
     second = None
     try:
         with Client(port, "patient") as c:
-            c.wait_state(lambda s: True, 30.0)
+            c.wait_state(lambda s: True, READY_TIMEOUT_S)
             assert c.cmd("lease", action="take").accepted
             # Freeze the backend, so that a command is in flight when it dies.
             first.proc.send_signal(signal.SIGSTOP)
@@ -73,7 +73,7 @@ def test_client_survives_a_backend_kill_and_restart(tmp_path) -> None:
                                            timeout_s=1.0) if r.ok]  # fmt: skip
                 return proto.decode_reply(ok[0].ok.payload) if ok else None
 
-            reply = wait_for(served, "the restarted backend's reply", 30.0)
+            reply = wait_for(served, "the restarted backend's reply", READY_TIMEOUT_S)
             assert reply.accepted  # a new backend: the lease was free again
             # States flow again, from the new backend (its lease holder is this client).
             n = len(c.states)

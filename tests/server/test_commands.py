@@ -343,3 +343,16 @@ def test_a_preview_follows_the_arrival_and_the_next_click_reuses_it() -> None:
     assert sim.jog_memo.hits == hits + 1  # the click was judged by the preview
     assert reply.accepted == down.accepted  # the preview shows the gate's w: way and end
     assert min(reply.w_predicted, reply.w_along) == down.w_predicted
+
+
+def test_weights_of_another_arms_length_are_refused_with_the_arms_count(parts, sim) -> None:
+    """The wire takes any number of weights (one per joint of the backend's arm); the UR5's
+    backend refuses seven, naming the six it needs, and keeps its W."""
+    handler, _ = parts
+    before = sim.controller.joint_weights.copy()
+    reply = send(handler, "config", weights=[1.0] * 7)
+    assert not reply.accepted and "6 weights" in reply.reason
+    np.testing.assert_array_equal(sim.controller.joint_weights, before)
+    assert send(handler, "config", weights=[1.0, 1.0, 1.0, 2.0, 1.0, 1.0]).accepted
+    np.testing.assert_array_equal(sim.controller.joint_weights, [1, 1, 1, 2, 1, 1])
+    assert send(handler, "config", weights=[1.0] * 6).accepted

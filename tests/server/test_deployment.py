@@ -1,5 +1,6 @@
-"""Deployment configs of the README: they load, TLS + user/password works, and the access-control
-example lets an observer account watch the state but refuses its commands."""
+"""Deployment configs (``server/configs/``, shown in docs/deployment.md): they load, TLS +
+user/password works, and the access-control example lets an observer account watch the state
+but refuses its commands."""
 
 from __future__ import annotations
 
@@ -14,9 +15,9 @@ import zenoh
 
 from server import protocol as proto
 from server.zenoh_config import backend_config, client_config
-from tests.server.harness import ROOT, BackendProcess, Client, free_port, wait_for
+from tests.server.harness import READY_TIMEOUT_S, ROOT, BackendProcess, Client, free_port, wait_for
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = pytest.mark.timeout(300)
 CONFIGS = ROOT / "server" / "configs"
 
 
@@ -81,8 +82,8 @@ def test_observer_account_may_watch_but_its_commands_are_refused(tmp_path: Path)
             Client(port, "pilot", config=operator_cfg) as operator,
         ):
             # Both see the state.
-            observer.wait_state(lambda s: True, 30.0)
-            operator.wait_state(lambda s: True, 30.0)
+            observer.wait_state(lambda s: True, READY_TIMEOUT_S)
+            operator.wait_state(lambda s: True, READY_TIMEOUT_S)
             # The observer's commands never reach the queryable: no acknowledgement at all.
             for name, body in [
                 ("lease", b'{"client": "watcher", "action": "take"}'),
@@ -158,7 +159,7 @@ def test_tls_with_user_password(tmp_path: Path) -> None:
     proc.start()
     try:
         with Client(port, "tls-pilot", config=client_config(file=console_file)) as c:
-            c.wait_state(lambda s: True, 30.0)
+            c.wait_state(lambda s: True, READY_TIMEOUT_S)
             c.take_lease()
             assert c.jog("position", (0.0, 0.0, 0.0)).accepted
         # Plain TCP to a TLS endpoint gets nothing.
@@ -208,7 +209,7 @@ def test_camera_account_publishes_frames_through_the_access_control(tmp_path: Pa
             observer.session.declare_subscriber(
                 proto.KEY_CAMERA, lambda s: frames.append(proto.decode_camera_frame(s.attachment))
             )
-            observer.wait_state(lambda s: True, 30.0)
+            observer.wait_state(lambda s: True, READY_TIMEOUT_S)
             wait_for(lambda: len(frames) >= 3, "camera frames through the ACL", 60.0)
             assert frames[-1].width == 160
         assert proc.alive(), proc.log()

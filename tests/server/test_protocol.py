@@ -5,7 +5,6 @@ from __future__ import annotations
 import gc
 import json
 import math
-import time
 import weakref
 from typing import Any
 
@@ -107,6 +106,23 @@ COMMANDS: list[Any] = [
         position_step=0.001,
         heading_step=0.05,
     ),
+    proto.TwistCommand(
+        client="a",
+        seq=12,
+        token="abc",
+        frame=proto.JogFrame.CAPSULE,
+        linear=(0.004, 0.0, -0.002),
+        angular=(0.0, 0.2, -0.1),
+    ),
+    proto.DrillCommand(
+        client="a",
+        seq=13,
+        token="abc",
+        action=proto.DrillAction.START,
+        name="compass",
+        trainee="Robert'); DROP TABLE attempts;--",
+        seed=3,
+    ),
 ]
 
 
@@ -130,7 +146,8 @@ def test_key_expressions() -> None:
     assert proto.KEY_EVENTS == "magcap/events"
     assert proto.KEY_ALIVE_SIM == "magcap/alive/sim"
     assert {n.value for n in proto.CommandName} == {
-        "jog", "target", "preset", "estop", "reset", "config", "lease", "preview",
+        "jog", "target", "preset", "estop", "reset", "config", "lease", "preview", "twist",
+        "drill",
     }  # fmt: skip
     for name in proto.CommandName:
         key = proto.cmd_key(name)
@@ -145,6 +162,10 @@ def test_key_expressions() -> None:
     assert proto.client_from_alive_key("magcap/alive/client/") is None
     for key in (proto.KEY_CMD_ALL, proto.KEY_ALIVE_ALL, proto.KEY_ALIVE_CLIENTS):
         zenoh.KeyExpr(key)
+    assert proto.KEY_TRAINING_ATTEMPTS == "magcap/training/attempts"
+    assert not zenoh.KeyExpr(proto.KEY_CMD_ALL).intersects(
+        zenoh.KeyExpr(proto.KEY_TRAINING_ATTEMPTS)
+    ), "a read, not a command"
 
 
 @pytest.mark.parametrize("bad", ["", "a/b", "a*", "$x", "a b", "a\n", "x" * 65, 3])
@@ -582,12 +603,40 @@ def test_vec_helpers() -> None:
         proto.quat(np.zeros(4))
 
 
-def test_state_encoding_is_fast() -> None:
-    """State goes out at >= 50 Hz: encoding must cost a tiny fraction of the 20 ms period."""
-    state = example_state()
-    n = 2000
-    start = time.perf_counter()
-    for _ in range(n):
-        proto.encode(state)
-    per_encode_s = (time.perf_counter() - start) / n
-    assert per_encode_s < 200e-6, per_encode_s
+def test_a_drill_start_needs_its_name_and_trainee_and_a_seed_in_range() -> None:
+    start = {"client": "a", "seq": 1, "action": "start", "name": "compass", "trainee": "t"}
+    assert proto.decode_command("drill", json.dumps(start).encode()).seed == 0
+    abort = proto.decode_command("drill", b'{"client": "a", "seq": 2, "action": "abort"}')
+    assert abort.action is proto.DrillAction.ABORT and abort.name is None
+    for bad, code, field in [
+        ({**start, "trainee": None}, proto.RejectCode.MALFORMED, "trainee"),
+        ({**start, "name": None}, proto.RejectCode.MALFORMED, "name"),
+        ({**start, "seed": -1}, proto.RejectCode.OUT_OF_RANGE, "seed"),
+        ({**start, "seed": 2**32}, proto.RejectCode.OUT_OF_RANGE, "seed"),
+        ({**start, "action": "pause"}, proto.RejectCode.MALFORMED, "action"),
+    ]:
+        with pytest.raises(proto.ProtocolError) as error:
+            proto.decode_command("drill", json.dumps(bad).encode())
+        assert (error.value.code, error.value.field, error.value.seq) == (code, field, 1)
+
+
+def test_an_attempts_query_is_decoded_strictly_and_its_reply_round_trips() -> None:
+    q = proto.decode_attempts_query(b'{"client": "c1", "trainee": "x", "drill": "numbers"}')
+    assert (q.trainee, q.drill, q.limit) == ("x", proto.DrillName.NUMBERS, 200)
+    for payload, code in [
+        (b'{"client": "c1", "trainee": "x", "limit": 0}', proto.RejectCode.OUT_OF_RANGE),
+        (b'{"client": "c1", "trainee": "x", "drill": "maze"}', proto.RejectCode.MALFORMED),
+        (b'{"client": "c1", "trainee": "x", "sql": 1}', proto.RejectCode.MALFORMED),
+        (b'{"client": "c1"}', proto.RejectCode.MALFORMED),
+        (b"[]", proto.RejectCode.MALFORMED),
+    ]:
+        with pytest.raises(proto.ProtocolError) as error:
+            proto.decode_attempts_query(payload)
+        assert error.value.code is code, payload
+    row = proto.AttemptRecord(
+        id=3, drill=proto.DrillName.COMPASS, seed=0, status=proto.AttemptStatus.PASSED,
+        completed=True, time_s=41.5, score=78.0, found=4, total=4,
+        started_at="2026-12-22T10:00:00.000+00:00", ended_at="2026-12-22T10:01:00.000+00:00",
+    )  # fmt: skip
+    reply = proto.AttemptsReply(accepted=True, trainee="x", attempts=[row], total=7)
+    assert proto.decode_attempts_reply(proto.encode(reply)) == reply

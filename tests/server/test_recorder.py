@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -48,14 +47,28 @@ def test_damaged_recordings_are_a_typed_error(tmp_path: Path, text: str, problem
 
 
 def test_paced_keeps_the_recorded_gaps() -> None:
+    """Each message is yielded when the clock reaches its recorded time over ``speed``: on a
+    simulated clock that moves only while ``paced`` waits, exactly then."""
     from server.recorder import RecordedMessage
 
+    class Clock(threading.Event):
+        """The clock and the stop event in one: waiting moves the clock."""
+
+        now_s = 100.0
+
+        def __call__(self) -> float:
+            return self.now_s
+
+        def wait(self, timeout: float | None = None) -> bool:
+            self.now_s += timeout or 0.0
+            return self.is_set()
+
+    clock = Clock()
     msgs = [RecordedMessage(t, proto.KEY_STATE, b"{}") for t in (5.0, 5.1, 5.3)]
-    start = time.monotonic()
-    stamps = [time.monotonic() - start for _ in paced(msgs, 2.0, threading.Event())]
-    # Never early; late only by scheduling noise (generous: the machine may be shared).
-    assert stamps[0] < 0.05
-    assert 0.049 <= stamps[1] < 0.05 + 0.08 and 0.149 <= stamps[2] < 0.15 + 0.08
+    stamps = [clock() - 100.0 for _ in paced(msgs, 2.0, clock, clock)]
+    assert stamps == pytest.approx([0.0, 0.05, 0.15], abs=1e-12)
+    clock.set()
+    assert list(paced(msgs, 2.0, clock, clock)) == []  # a stopped replay yields nothing more
 
 
 def test_record_then_replay_round_trip(tmp_path: Path) -> None:
@@ -81,7 +94,8 @@ def test_record_then_replay_round_trip(tmp_path: Path) -> None:
     assert [e.accepted for e in events if e.client == "recorded"] == [True, True, False, True]
     walls = [i.wall_s for i in items]
     assert walls == sorted(walls)
-    span = walls[-1] - walls[0]
+    state_walls = [i.wall_s for i in items if i.key == proto.KEY_STATE]
+    span = state_walls[-1] - state_walls[0]
 
     port = free_port()
     with Client(port, "reviewer", token=False) as viewer:
@@ -99,6 +113,7 @@ def test_record_then_replay_round_trip(tmp_path: Path) -> None:
         got = [s for _, s in viewer.states]
         assert got == states
         assert list(viewer.events) == events
-        # At the recorded pace: the replay took as long as the recording, within 20 %.
+        # Paced, not dumped: never faster than the recording (its exact pace is
+        # test_paced_keeps_the_recorded_gaps'; a busy machine may only make it slower).
         played = viewer.states[-1][0] - viewer.states[0][0]
-        assert played == pytest.approx(span, rel=0.2)
+        assert played >= span - 0.25
