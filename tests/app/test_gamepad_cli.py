@@ -54,7 +54,7 @@ def test_no_controller_waits_and_says_so_then_stops_cleanly() -> None:
     time.sleep(1.0)
     assert proc.poll() is None, "".join(seen)  # still waiting
     proc.send_signal(signal.SIGINT)
-    _, rest = proc.communicate(timeout=20)
+    _, rest = proc.communicate(timeout=90)  # a hang detector (a loaded machine is slow)
     err = "".join(seen) + rest
     assert proc.returncode == 0, err
     assert "no game controller found: waiting for one to be plugged in" in err

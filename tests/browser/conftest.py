@@ -80,8 +80,10 @@ def stack(log_dir: Path) -> Iterator[Stack]:
     stop_stack(s)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
+    """A Chromium per module: a page a failed test left open (still rendering, still a
+    client of its console) ends with its module instead of slowing every later test."""
     with playwright_api.sync_playwright() as pw:
         b = h.launch_browser(pw)
         yield b

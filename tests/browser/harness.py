@@ -235,11 +235,16 @@ def launch_browser(playwright: Any) -> Any:
 def open_console(browser: Any, url: str) -> Any:
     """A new page on the console, once it shows "connected" and the first applied state."""
     page = browser.new_page(viewport=VIEWPORT)
-    page.set_default_timeout(20_000)
-    page.goto(url)
-    wait_status(page, "connected", timeout_s=CONNECT_TIMEOUT_S)
-    page.get_by_text("applied state #").wait_for(timeout=20_000)
-    close_software_notice(page)
+    try:
+        page.set_default_timeout(20_000)
+        page.goto(url, timeout=CONNECT_TIMEOUT_S * 1e3)
+        wait_status(page, "connected", timeout_s=CONNECT_TIMEOUT_S)
+        page.get_by_text("applied state #").wait_for(timeout=CONNECT_TIMEOUT_S * 1e3)
+        close_software_notice(page)
+    except BaseException:
+        # A page left open keeps rendering (software WebGL) and starves every later one.
+        page.close()
+        raise
     return page
 
 
@@ -263,7 +268,7 @@ def close_software_notice(page: Any) -> None:
     for i in range(notice.count()):
         close = notice.nth(i).locator("button")
         if close.count():
-            close.first.click()
+            close.first.click(timeout=CONNECT_TIMEOUT_S * 1e3)
 
 
 def button(page: Any, label: str) -> Any:
