@@ -5,7 +5,9 @@ home hover's w.
 Checked on every state sample (the backend runs paced, at real time, so that it publishes
 every control period and its dead-man, which is about the operator's hand and so counts wall
 time, stops a drive within the same span of simulated time; every figure below is of
-simulated time, ``State.t``, which a loaded machine only slows):
+simulated time, ``State.t``). In the realtime phase, on a quiet machine: after a hiccup the
+paced loop runs its ticks back to back to catch up (up to ``Pacing.catch_up_s``), and the
+ticks of one wall-clock dead-man span then cover more simulated time than it.
 
 - every increment applied (``State.teleop``) is predicted to hold at or above the threshold,
   on the way and at its end, or raised w over the target before it;
@@ -34,7 +36,7 @@ from sim.scene import Scene, scene_setup
 from sim.workspace import StomachWorkspace, TankWorkspace
 from tests.server.harness import Client, backend, levitating
 
-pytestmark = [pytest.mark.xdist_group("twist-property"), pytest.mark.timeout(600)]
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(600)]
 
 STOP_S = 0.3
 """A zero twist or a missing refresh stops the target within this [s of simulated time]."""
