@@ -16,7 +16,12 @@
   0.9 × threshold [s] (the issue's bar: at most 0.5 s), and
   ``realized_w_below_0_9_threshold_fraction``: the fraction of control ticks below it.
 
-``MAGCAP_BENCH_GATE_SEQUENCES`` sets the soak's size (default 2000).
+The same soak runs on the Panda (7 joints: its own compiled prediction, its own hover), in
+``gate_sequences_panda``, ``gate_accepted_panda``, ``gate_violations_panda`` (must be 0) and
+``realized_w_below_0_9_threshold_s_panda``.
+
+``MAGCAP_BENCH_GATE_SEQUENCES`` sets the soak's size (default 2000), and
+``MAGCAP_BENCH_GATE_PANDA_SEQUENCES`` the Panda's (default 500).
 """
 
 from __future__ import annotations
@@ -36,8 +41,10 @@ from server.lease import LeaseManager
 from server.preset_factory import PresetFactory
 from server.ratelimit import ClientRateLimiter
 from server.simlock import SimLock
+from sim.arm.registry import ArmName
 from sim.gate import GateLimits, JogFrame, JogKind
 from sim.gate_memo import JogMemo
+from sim.params import Params, load_params
 from sim.plant.fields import FieldModel
 from sim.simulation import Simulation, SimulationConfig
 
@@ -53,14 +60,19 @@ KEYS = {
     "realized_w_below_0_9_threshold_s": "soak: longest stretch of realized w < 0.9 x threshold [s]",
     "realized_w_below_0_9_threshold_fraction": "soak: fraction of control ticks below it",
     "gate_limits_default_threshold": "the default w threshold",
+    "gate_sequences_panda": "soak on the Panda (7 joints): sequences run",
+    "gate_accepted_panda": "soak on the Panda: motions the gate accepted",
+    "gate_violations_panda": "soak on the Panda: accepted motions that break the rule (must be 0)",
+    "realized_w_below_0_9_threshold_s_panda": "soak on the Panda: longest stretch below 0.9 x [s]",
 }
 SEQUENCES = int(os.environ.get("MAGCAP_BENCH_GATE_SEQUENCES", "2000"))
+PANDA_SEQUENCES = int(os.environ.get("MAGCAP_BENCH_GATE_PANDA_SEQUENCES", "500"))
 FRACTIONS = (0.7, 0.8, 0.9)
 FIELDS = (FieldModel.DIPOLE, FieldModel.DISTORTED)
 
 
-def _settled(field: FieldModel, seed: int) -> Simulation:
-    sim = Simulation(config=SimulationConfig(field_model=field, seed=seed))
+def _settled(field: FieldModel, seed: int, params: Params | None = None) -> Simulation:
+    sim = Simulation(params, config=SimulationConfig(field_model=field, seed=seed))
     for _ in range(25 * 12):
         sim.step_control()
     return sim
@@ -113,6 +125,25 @@ def _sequence(sim: Simulation, rng: np.random.Generator, threshold: float) -> di
     }
 
 
+def soak(base: dict[FieldModel, Simulation], sequences: int, seed: int) -> dict[str, float]:
+    """Random sequences from the settled hovers ``base`` (one per field), cycling through the
+    fields and the thresholds; the totals, and the longest stretch below 0.9 × threshold."""
+    rng = np.random.default_rng(seed)
+    totals = {"motions": 0, "accepted": 0, "violations": 0, "ticks": 0, "ticks_below": 0}
+    longest = 0.0
+    for i in range(sequences):
+        field = FIELDS[i % len(FIELDS)]
+        fraction = FRACTIONS[(i // len(FIELDS)) % len(FRACTIONS)]
+        s = copy.deepcopy(base[field])
+        threshold = fraction * s.w_home
+        s.reconfigure(gate=replace(s.config.gate, w_threshold=threshold))
+        out = _sequence(s, rng, threshold)
+        for key in totals:
+            totals[key] += out[key]
+        longest = max(longest, out["longest_s"])
+    return {**totals, "longest_s": longest}
+
+
 def run() -> dict[str, float]:
     base = {field: _settled(field, seed=11) for field in FIELDS}
     sim = copy.deepcopy(base[FieldModel.DISTORTED])
@@ -139,19 +170,14 @@ def run() -> dict[str, float]:
         preview_ms.append((time.perf_counter() - start) * 1e3)
     sim.jog_memo = memo
 
-    rng = np.random.default_rng(2026)
-    totals = {"motions": 0, "accepted": 0, "violations": 0, "ticks": 0, "ticks_below": 0}
-    longest = 0.0
-    for i in range(SEQUENCES):
-        field = FIELDS[i % len(FIELDS)]
-        fraction = FRACTIONS[(i // len(FIELDS)) % len(FRACTIONS)]
-        s = copy.deepcopy(base[field])
-        threshold = fraction * s.w_home
-        s.reconfigure(gate=replace(s.config.gate, w_threshold=threshold))
-        out = _sequence(s, rng, threshold)
-        for key in totals:
-            totals[key] += out[key]
-        longest = max(longest, out["longest_s"])
+    totals = soak(base, SEQUENCES, seed=2026)
+    longest = totals["longest_s"]
+    panda_params = load_params(arm=ArmName.PANDA)
+    panda = soak(
+        {field: _settled(field, seed=11, params=panda_params) for field in FIELDS},
+        PANDA_SEQUENCES,
+        seed=2027,
+    )
     return {
         "gate_predict_us_p50": predict_us,
         "gate_judge_us_p50": judge_us,
@@ -164,4 +190,8 @@ def run() -> dict[str, float]:
         "realized_w_below_0_9_threshold_s": longest,
         "realized_w_below_0_9_threshold_fraction": totals["ticks_below"] / max(1, totals["ticks"]),
         "gate_limits_default_threshold": GateLimits().w_threshold,
+        "gate_sequences_panda": PANDA_SEQUENCES,
+        "gate_accepted_panda": panda["accepted"],
+        "gate_violations_panda": panda["violations"],
+        "realized_w_below_0_9_threshold_s_panda": panda["longest_s"],
     }

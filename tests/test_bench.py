@@ -68,14 +68,19 @@ def test_bench_camera_render_figures() -> None:
 
 
 def test_bench_gate_figures() -> None:
-    """The gate group's keys, on a small soak (the bench's default runs 2000 sequences)."""
+    """The gate group's keys, on a small soak on the UR5 and on the Panda (the bench's default
+    runs 2000 and 500 sequences)."""
 
     run = subprocess.run(
         [sys.executable, "-m", "bench", "--json", "--only", "gate"],
         check=True,
         capture_output=True,
         text=True,
-        env={**os.environ, "MAGCAP_BENCH_GATE_SEQUENCES": "6"},
+        env={
+            **os.environ,
+            "MAGCAP_BENCH_GATE_SEQUENCES": "6",
+            "MAGCAP_BENCH_GATE_PANDA_SEQUENCES": "6",
+        },
     )
     figures = json.loads(run.stdout)
     for key in ("gate_predict_us_p50", "gate_judge_us_p50", "gate_preview_ms"):
@@ -84,6 +89,9 @@ def test_bench_gate_figures() -> None:
     assert figures["gate_accepted"] > 0
     assert figures["gate_violations"] == 0
     assert 0.0 <= figures["realized_w_below_0_9_threshold_s"] <= 0.5
+    assert figures["gate_sequences_panda"] == 6 and figures["gate_accepted_panda"] > 0
+    assert figures["gate_violations_panda"] == 0
+    assert 0.0 <= figures["realized_w_below_0_9_threshold_s_panda"] <= 0.5
 
 
 def test_the_transport_floor_is_a_round_trip_to_a_bare_answering_process() -> None:
