@@ -19,12 +19,15 @@ from sim.training.records import AttemptStatus, TrainingStore
 from tests.server.drill_trainee import drive_drill
 from tests.server.harness import Client, backend
 
-#: The trainee's speed [m/s], and the slowed-down trainee's.
+#: The trainee's speed [m/s], and the slowed-down trainee's: the compass's four points 75 mm
+#: apart take it 150 s at least, 2.5× the drill's 60 s.
 BRISK_M_S = 0.03
-SLOW_M_S = 0.004
-#: The numbers drill's slowed-down trainee: speed [m/s] and turn rate [rad/s].
-SLOW_NUMBERS_M_S = 0.003
-SLOW_TURN_RAD_S = 0.1
+SLOW_M_S = 0.002
+#: The numbers drill's slowed-down trainee: speed [m/s] and turn rate [rad/s]. At twice these
+#: (3 mm/s, 0.1 rad/s) it found all 8 markers in 232.7 s of the 240 on one run: half of them
+#: keeps it well outside the limit.
+SLOW_NUMBERS_M_S = 0.0015
+SLOW_TURN_RAD_S = 0.05
 
 
 #: The drill backends run paced at this many simulated seconds per wall second, not free: the
