@@ -5,7 +5,8 @@ The URDF and the maker's table may differ by a fixed base transform X (the URDF'
 in the maker's base frame) and a fixed tool transform Y (the tip frame in the maker's last DH
 frame): F_urdf(q) = X F_dh(q) Y. X is written below, per arm, with the reason; Y is taken at
 q = 0 and found to be the identity on every arm checked (asserted), so the tables agree with
-the URDFs' tips too.
+the URDFs' tips too (Kinova's tip axes are turned from its last DH frame: its forward
+kinematics below includes that fixed turn).
 """
 
 from __future__ import annotations
@@ -61,6 +62,23 @@ def _ur(d1, a2, a3, d4, d5, d6):
     return [(0, PI / 2, d1), (a2, 0, 0), (a3, 0, 0), (0, PI / 2, d4), (0, -PI / 2, d5), (0, 0, d6)]
 
 
+#: The Kinova URDF's end-effector axes in Kinova's last DH frame (x along z6, y along −y6, z
+#: along x6; no offset): the URDF's tip frame is turned from the table's.
+KINOVA_TOOL = np.array([[0, 0, 1, 0], [0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1.0]])
+
+
+def kinova_classic_dh(table, q) -> np.ndarray:
+    """Kinova's classic (standard) DH of the Jaco² 6-DOF spherical wrist on the URDF's joint
+    angles: θ = (−q1, q2 − π/2, q3 + π/2, q4, q5, q6), then the URDF's tip axes."""
+    theta = (-q[0], q[1] - PI / 2, q[2] + PI / 2, q[3], q[4], q[5])
+    return standard_dh(table, theta) @ KINOVA_TOOL
+
+
+def _jaco2_spherical(d1, d2, d3, d4, d5, d6, e2):
+    return [(0, PI / 2, d1), (d2, PI, 0), (0, PI / 2, -e2), (0, PI / 2, -(d3 + d4)),
+            (0, PI / 2, 0), (0, PI, -(d5 + d6))]  # fmt: skip
+
+
 # (forward kinematics, table, X, tolerance [m], why X and the tolerance).
 TABLES = {
     # Universal Robots' published standard DH parameters (CB-series, "DH parameters for
@@ -85,6 +103,14 @@ TABLES = {
                                   (0.0775, PI / 2, 0), (0, PI / 2, 0.3425), (0.076, -PI / 2, 0),
                                   (0, 0, 0.097)],
                     np.eye(4), 2e-5, "same base frame; the URDF's rpy 1.5708 for π/2"),
+    # Kinova's classic DH table of the Jaco² 6-DOF spherical wrist (the j2s6s200 of the
+    # registry): D1 = 275.5, D2 = 410, D3 = 207.3, D4 = D5 = 103.75, D6 = 160, e2 = 9.8 mm. Kinova's
+    # guide prints D4 and D5 rounded to 103.8 mm; its own URDF (kinova-ros) gives 103.75, which
+    # the table takes so that the check binds every other length and twist to 1e-9 m.
+    # X = Rz(π/2): the URDF's root is turned a quarter turn about z from the table's base.
+    ArmName.KINOVA: (kinova_classic_dh,
+                     _jaco2_spherical(0.2755, 0.41, 0.2073, 0.10375, 0.10375, 0.16, 0.0098),
+                     _rz(PI / 2), 1e-9, "base turned by π/2 about z"),
 }  # fmt: skip
 
 
