@@ -43,7 +43,7 @@ DRILL_SPEED = "4"
 #: The brisk numbers trainee's pace: it steers the view onto each marker and holds it there for
 #: the dwell, which takes more looks per simulated second than the compass's points (at 4× it
 #: passed on one quiet run, 180 s of the 240, and failed at its limit on the next).
-NUMBERS_SPEED = "2"
+NUMBERS_SPEED = "1"
 
 
 def drill_backend(
