@@ -41,8 +41,9 @@ DRILL_SPEED = "4"
 
 
 #: The brisk numbers trainee's pace: it steers the view onto each marker and holds it there for
-#: the dwell, which takes more looks per simulated second than the compass's points (at 4× it
-#: passed on one quiet run, 180 s of the 240, and failed at its limit on the next).
+#: the dwell, which takes more looks per simulated second than the compass's points. At 4× it
+#: passed on one quiet run (180 s of the 240) and failed at its limit on the next; at 2× it
+#: passed twice and found 3 of 8 once; in real time, as an operator drives, 8/8 in 141.9 s.
 NUMBERS_SPEED = "1"
 
 
