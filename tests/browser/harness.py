@@ -39,6 +39,9 @@ START_TIMEOUT_S = 60.0
 CONNECT_TIMEOUT_S = 120.0
 """Until a new page reads "connected": a hang detector. The backend's start is 4–5 s on a quiet
 machine and 35 s or more under the parallel test phase, where a console and Chromium share it."""
+ACTION_TIMEOUT_S = 60.0
+"""A page action's or element's wait: a hang detector, not a claim (latencies are the bench's).
+Under the parallel test phase a click on a page rendering in software waited more than 20 s."""
 VIEWPORT = {"width": 1000, "height": 650}
 
 
@@ -50,7 +53,10 @@ def free_port() -> int:
 
 
 def wait_for(
-    predicate: Callable[[], Any], what: str, timeout_s: float = 20.0, poll_s: float = 0.05
+    predicate: Callable[[], Any],
+    what: str,
+    timeout_s: float = ACTION_TIMEOUT_S,
+    poll_s: float = 0.05,
 ) -> Any:
     """Poll ``predicate`` until it returns something truthy; fail naming ``what``."""
     end = time.monotonic() + timeout_s
@@ -198,7 +204,10 @@ class StateProbe:
             return [s for s in self._history if s.t >= t]
 
     def wait_state(
-        self, predicate: Callable[[proto.State], bool], what: str, timeout_s: float = 20.0
+        self,
+        predicate: Callable[[proto.State], bool],
+        what: str,
+        timeout_s: float = ACTION_TIMEOUT_S,
     ) -> proto.State:
         """The first state (latest seen) satisfying ``predicate``."""
 
@@ -236,7 +245,7 @@ def open_console(browser: Any, url: str) -> Any:
     """A new page on the console, once it shows "connected" and the first applied state."""
     page = browser.new_page(viewport=VIEWPORT)
     try:
-        page.set_default_timeout(20_000)
+        page.set_default_timeout(ACTION_TIMEOUT_S * 1e3)
         page.goto(url, timeout=CONNECT_TIMEOUT_S * 1e3)
         wait_status(page, "connected", timeout_s=CONNECT_TIMEOUT_S)
         page.get_by_text("applied state #").wait_for(timeout=CONNECT_TIMEOUT_S * 1e3)
@@ -248,7 +257,7 @@ def open_console(browser: Any, url: str) -> Any:
     return page
 
 
-def wait_status(page: Any, text: str, timeout_s: float = 20.0) -> None:
+def wait_status(page: Any, text: str, timeout_s: float = ACTION_TIMEOUT_S) -> None:
     """Wait until the connection status reads exactly ``text``."""
     page.wait_for_function(
         "t => { const e = document.getElementById('magcap-status');"
@@ -289,7 +298,7 @@ def choose(page: Any, label: str, option: str) -> None:
         listbox.wait_for(state="hidden", timeout=3_000)
     except Exception:
         page.keyboard.press("Escape")  # an open dropdown would cover the buttons below it
-        listbox.wait_for(state="hidden", timeout=3_000)
+        listbox.wait_for(state="hidden", timeout=ACTION_TIMEOUT_S * 1e3)
 
 
 def center(locator: Any) -> tuple[float, float]:

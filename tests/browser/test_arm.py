@@ -35,7 +35,7 @@ def test_the_pandas_seven_joints_are_read_out_and_weighted(
     try:
         h.open_tab(page, "Readouts")
         for name in PANDA_JOINTS:
-            page.get_by_text(name, exact=True).wait_for(timeout=20_000)
+            page.get_by_text(name, exact=True).wait_for(timeout=h.ACTION_TIMEOUT_S * 1e3)
         # The angle beside the last joint is the state's (to the readout's 0.1°).
         row = page.locator("tr", has=page.get_by_text("panda_joint7", exact=True))
         shown = float(row.locator("td").nth(1).text_content().strip().rstrip("°"))

@@ -292,7 +292,7 @@ def test_the_gate_preview_marks_the_buttons_before_a_click(page: Any, stack: Sta
         codes = h.wait_for(
             lambda: (c := _preview_codes(page)) and "refused" in c.values() and c,
             "a button marked would be refused",
-            timeout_s=20.0,
+            timeout_s=h.ACTION_TIMEOUT_S,
         )
         assert len(codes) == 12, codes
         assert "would be refused" in page.locator("#magcap-preview").text_content()
@@ -302,7 +302,7 @@ def test_the_gate_preview_marks_the_buttons_before_a_click(page: Any, stack: Sta
             codes = h.wait_for(
                 lambda: (c := _preview_codes(page)) and "refused" in c.values() and c,
                 "a button marked would be refused",
-                timeout_s=20.0,
+                timeout_s=h.ACTION_TIMEOUT_S,
             )
             refused = next(label for label, code in codes.items() if code == "refused")
             before = stack.probe.state.target_position, stack.probe.state.target_heading
@@ -326,7 +326,7 @@ def test_the_gate_preview_marks_the_buttons_before_a_click(page: Any, stack: Sta
                     and c
                 ),
                 "a button marked allowed",
-                timeout_s=20.0,
+                timeout_s=h.ACTION_TIMEOUT_S,
             )
             allowed = sorted(
                 (label for label, code in codes.items() if code in ("ok", "near")),

@@ -26,7 +26,7 @@ def test_the_map_slice_is_computed_in_the_background_and_shown(page: Any, stack:
     page.wait_for_function(
         "() => (document.getElementById('magcap-jfa') || {}).textContent?.startsWith('map ')"
         " && document.getElementById('magcap-jfa').textContent !== 'map off'",
-        timeout=20_000,
+        timeout=h.ACTION_TIMEOUT_S * 1e3,
     )
     page.wait_for_function(
         "() => (document.getElementById('magcap-jfa') || {}).textContent?.startsWith('map shown')",
@@ -43,5 +43,5 @@ def test_the_map_slice_is_computed_in_the_background_and_shown(page: Any, stack:
     page.get_by_label("Show J̃_FA map", exact=True).click()
     page.wait_for_function(
         "() => (document.getElementById('magcap-jfa') || {}).textContent === 'map off'",
-        timeout=10_000,
+        timeout=h.ACTION_TIMEOUT_S * 1e3,
     )

@@ -59,7 +59,7 @@ def test_backend_restart_shows_disconnected_then_starting_then_recovers(
     try:
         line = page.get_by_text("applied state #")
         own_stack.backend.stop()
-        h.wait_status(page, "disconnected", timeout_s=20.0)
+        h.wait_status(page, "disconnected")
         assert page.get_by_role("button", name="+Z", exact=True).is_disabled()
         stale = line.text_content()
 
@@ -110,7 +110,7 @@ def test_a_dropped_websocket_releases_control_and_the_page_says_why(
             pytest.skip("cannot abort TCP connections here (ss -K)")
         own_stack.probe.wait_state(lambda s: s.lease is None, "the lease released", 10.0)
         notice = page.locator(".mantine-Notification-root", has_text="Control was released")
-        notice.wait_for(timeout=20_000)
+        notice.wait_for(timeout=h.ACTION_TIMEOUT_S * 1e3)
         assert tab_id in (notice.text_content() or "")
         plus_z = page.get_by_role("button", name="+Z", exact=True)
         h.wait_for(plus_z.is_disabled, "+Z disabled in the new tab", 10.0)

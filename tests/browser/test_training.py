@@ -71,7 +71,7 @@ def test_a_drill_started_from_the_tab_runs_and_its_attempt_is_listed_when_it_end
         )
         attempt = probe.wait_state(lambda s: s.drill.done, "the drill's end").drill.attempt
         row = f'#magcap-attempts tr[data-id="{attempt}"][data-status="failed"]'
-        page.wait_for_selector(row, timeout=20_000)
+        page.wait_for_selector(row, timeout=h.ACTION_TIMEOUT_S * 1e3)
         assert "compass" in (page.locator(row).text_content() or "")
     finally:
         page.close()
