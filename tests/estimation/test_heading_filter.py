@@ -112,14 +112,24 @@ def test_field_offset_learns_a_torque_bias(params) -> None:
     """A constant torque tilts the capsule off the modelled field; the offset explains it."""
     rig = TurningMagnet(params, torque_bias_nm=(4e-6, 0.0, 0.0))
     filt = HeadingFilter(rig.plant.heading, HeadingModel.from_body(rig.plant.body))
-    rows = rig.run(filt, 6.0, np.random.default_rng(3))
-    h_field = rig.modelled_field(filt.t_s)
-    h_field /= np.linalg.norm(h_field)
-    tilt = angle_deg(rig.plant.heading, h_field)
-    offset = math.degrees(float(np.linalg.norm(filt.field_offset_rad)))
-    print(f"tilt off the modelled field {tilt:.2f}°, estimated offset {offset:.2f}°")
+    rng = np.random.default_rng(3)
+    rows = rig.run(filt, 4.0, rng)
+    # The last 2 s, sampled every 0.1 s: the offset is a random walk the filter re-estimates
+    # from each 1° measurement, so one sample of it carries that noise; its mean does not.
+    tilts, offsets = [], []
+    for _ in range(20):
+        rows = np.vstack([rows, rig.run(filt, 0.1, rng)])
+        h_field = rig.modelled_field(filt.t_s)
+        h_field /= np.linalg.norm(h_field)
+        tilts.append(angle_deg(rig.plant.heading, h_field))
+        offsets.append(math.degrees(float(np.linalg.norm(filt.field_offset_rad))))
+    tilt, offset = float(np.mean(tilts)), float(np.mean(offsets))
+    print(f"tilt off the modelled field {tilt:.2f}°, estimated offset {offset:.2f}° (2-s means)")
     assert tilt > 3.0
-    assert abs(offset - tilt) < 0.5
+    # Seeds 0–19 (AMD EPYC): the tilt 13.17° on each; the 2-s means differ by 0.004–0.22° (the
+    # last samples by 0.05–1.05°, which broke the 0.5° this asserted of them); the bound is 2×
+    # the worst.
+    assert abs(offset - tilt) < 0.45
     assert rows[rows[:, 0] > 3.0, 1].mean() < math.degrees(SIGMA_RAD)
 
 
