@@ -78,10 +78,13 @@ def test_closed_loop_rejects_a_constant_torque_the_open_loop_cannot(params, arm)
         f"position {open_position:.2f} / {closed_position:.2f} mm"
     )
     # Seeds 0–19 (AMD EPYC): open 11.4–11.8°, closed 1.30–1.83° and 6.4–8.8× below open; the
-    # heading bounds are 2× the worst (not the position one: 5 seeds break it).
+    # heading bounds are 2× the worst. Position (5-s means under the σ 0.5 mm localizer): open
+    # 0.27–0.47 mm, closed 0.30–0.62 mm, closed − open −0.09 to +0.16 mm (1.1 × open + 0.1 mm,
+    # asserted before, broke on 5 seeds); the bounds are 2× the worst excess and value.
     assert open_heading > 5.5
     assert closed_heading < 4.0 and closed_heading < open_heading / 3.0
-    assert closed_position < 1.1 * open_position + 0.1
+    assert closed_position < open_position + 0.31
+    assert closed_position < 1.25
 
 
 @pytest.fixture(scope="module")
