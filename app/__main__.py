@@ -25,7 +25,7 @@ from app.bus import Bus
 from app.console import PLOT_HZ, SLOW_HZ, UI_HZ, Console
 from app.drill_reference import DEFAULT_REFERENCE, DrillReference
 from server import protocol as proto
-from server.zenoh_config import DEFAULT_PORT, client_config, summary
+from server.zenoh_config import add_client_arguments, client_config, summary
 from sim.errors import MagcapError
 from sim.params import load_params
 
@@ -43,17 +43,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--port", type=int, default=DEFAULT_HTTP_PORT, help="web page port (default %(default)s)"
     )
-    parser.add_argument(
-        "--zenoh-port",
-        type=int,
-        default=DEFAULT_PORT,
-        help="the backend's Zenoh port on 127.0.0.1 (default %(default)s)",
-    )
-    parser.add_argument(
-        "--zenoh-config",
-        metavar="FILE",
-        help="a JSON5 Zenoh config replacing the default endpoints (then --zenoh-port is unused)",
-    )
+    add_client_arguments(parser)
     parser.add_argument(
         "--client-id",
         default=f"console-{os.getpid()}",

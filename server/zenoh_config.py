@@ -14,6 +14,7 @@ TLS, authentication and access control all come from the file. Two safety rules 
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
 from pathlib import Path
@@ -63,6 +64,22 @@ def client_config(port: int = DEFAULT_PORT, file: str | Path | None = None) -> z
     if file is not None:
         return _from_file(file)
     return _build(listen=[], connect=[endpoint(port)])
+
+
+def add_client_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--zenoh-port`` and ``--zenoh-config``: how a client (a console, the gamepad node) finds
+    the backend; :func:`client_config` takes the two."""
+    parser.add_argument(
+        "--zenoh-port",
+        type=int,
+        default=DEFAULT_PORT,
+        help="the backend's Zenoh port on 127.0.0.1 (default %(default)s)",
+    )
+    parser.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        help="a JSON5 Zenoh config replacing the default endpoints (then --zenoh-port is unused)",
+    )
 
 
 def endpoint(port: int = DEFAULT_PORT) -> str:

@@ -22,7 +22,7 @@ from app.gamepad.device import GamepadDevice
 from app.gamepad.mapping import DEFAULT_MAPPING_FILE, load_mapping
 from app.gamepad.node import POLL_HZ, GamepadNode
 from server import protocol as proto
-from server.zenoh_config import DEFAULT_PORT, client_config, summary
+from server.zenoh_config import add_client_arguments, client_config, summary
 from sim.errors import MagcapError
 
 
@@ -36,17 +36,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=str(DEFAULT_MAPPING_FILE),
         help="the mapping file, TOML (default: assets/gamepad.toml, which documents every key)",
     )
-    parser.add_argument(
-        "--zenoh-port",
-        type=int,
-        default=DEFAULT_PORT,
-        help="the backend's Zenoh port on 127.0.0.1 (default %(default)s)",
-    )
-    parser.add_argument(
-        "--zenoh-config",
-        metavar="FILE",
-        help="a JSON5 Zenoh config replacing the default endpoints (then --zenoh-port is unused)",
-    )
+    add_client_arguments(parser)
     parser.add_argument(
         "--client-id",
         default=f"gamepad-{os.getpid()}",
