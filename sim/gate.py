@@ -159,18 +159,24 @@ class GateLimits:
 class GateBasis:
     """What a new motion is judged from: the current target's prediction, now; or, when the
     real arm has left that prediction by more than :attr:`GateLimits.rebase_rad`, the real
-    joints and the capsule's estimate (the way is then predicted from where the arm is;
-    ``w_hold`` stays the current target's predicted w).
+    joints and the capsule's estimate (the way is then predicted from where the arm is, and so
+    is holding the current target: ``w_hold`` and ``w_still_min`` come from that prediction,
+    so that a motion is compared with holding still from the same start).
 
     Attributes:
         q_rad: The predicted joints now (on the current target's predicted way) [rad].
         capsule_m: The capsule position assumed there [m].
         w_hold: The predicted w of the current target's holding configuration.
+        w_still_min: The smallest predicted w on the way of holding the current target from
+            here (rebased only: from the real arm the controller's first ticks re-balance the
+            force, and that way can dip below where it starts; inf on the prediction's own way).
+            A motion whose way dips no lower is no worse than holding still (:func:`raises_w`).
     """
 
     q_rad: np.ndarray
     capsule_m: np.ndarray
     w_hold: float
+    w_still_min: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -323,10 +329,11 @@ def default_predictor(arm: ArmMagnet, params: Params) -> Predictor:
 RAISE_TOLERANCE = 0.02
 
 
-def raises_w(prediction: PathPrediction, w_hold: float) -> bool:
+def raises_w(prediction: PathPrediction, w_hold: float, w_still_min: float = math.inf) -> bool:
     """The rule's exception: the end w above ``w_hold`` and the way never below where it
-    starts (within :data:`RAISE_TOLERANCE`)."""
-    floor = min(w_hold, prediction.w_start) * (1.0 - RAISE_TOLERANCE)
+    starts, nor below where holding still would take it (``w_still_min``, see
+    :class:`GateBasis`), within :data:`RAISE_TOLERANCE`."""
+    floor = min(w_hold, prediction.w_start, w_still_min) * (1.0 - RAISE_TOLERANCE)
     return prediction.w > w_hold and prediction.w_min_along >= floor
 
 
@@ -502,7 +509,7 @@ def judge_target(
     if (inside := space.check_magnet(magnet_way_m(pred))) is not None:
         return _refuse(GateCode.TOO_CLOSE, inside.reason, w_now, w_hold, pred)
     w_gate = min(pred.w, pred.w_min_along)
-    raising = may_raise and raises_w(pred, w_hold)
+    raising = may_raise and raises_w(pred, w_hold, basis.w_still_min)
     if violation and not raising:
         return _refuse(
             GateCode.VIOLATION,

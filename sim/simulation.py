@@ -205,9 +205,10 @@ class Simulation:
         """Jog judgements by their inputs: the preview's are reused by the jog that follows."""
         self.watchdog = Watchdog(self.config.gate.violation_delay_s)
         self.notices: list[GateNotice] = []
+        """Decisions the gate took by itself since the caller last drained them."""
         self.teleop: TeleopStep | None = None
         """The latest period of rate control (:meth:`gate_twist`); None when no twist drives."""
-        """Decisions the gate took by itself since the caller last drained them."""
+        self._rebased: tuple[tuple, GateBasis] | None = None
         home = self._predict(self._q_hover, self.home_position_m, DOWN)
         self.w_home = home.w
         """The predicted w holding the home pose (the scene's home point, pointing down)."""
@@ -285,8 +286,23 @@ class Simulation:
         basis = self._hold.basis(self._t)
         q = self.servo.q_rad
         if float(np.abs(q - basis.q_rad).max()) > self.config.gate.rebase_rad:
-            return GateBasis(q.copy(), self.ekf.position_m.copy(), basis.w_hold)
+            return self._rebased_basis(q)
         return basis
+
+    def _rebased_basis(self, q: np.ndarray) -> GateBasis:
+        """The basis from the real arm and the capsule's estimate, with holding the current
+        target predicted from there (:class:`GateBasis`); once per tick and target, however
+        many motions the tick judges."""
+        capsule = self.ekf.position_m
+        key = (self._t, q.tobytes(), capsule.tobytes(), self.target_position_m.tobytes(),
+               self.target_heading.tobytes(), id(self._hold))  # fmt: skip
+        if self._rebased is None or self._rebased[0] != key:
+            still = self.predictor.predict(
+                self.config.gate, q, capsule, self.target_position_m, self.target_heading
+            )
+            basis = GateBasis(q.copy(), capsule.copy(), still.w, still.w_min_along)
+            self._rebased = (key, basis)
+        return self._rebased[1]
 
     def _predict(self, q: np.ndarray, capsule_m: np.ndarray, heading: np.ndarray):
         return self.predictor.predict(self.config.gate, q, capsule_m, capsule_m, heading)

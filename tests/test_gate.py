@@ -25,6 +25,7 @@ from sim.gate import (
     judge_target,
     predict_holding_configuration,
     predict_path,
+    raises_w,
     w_at,
 )
 from sim.magnetics.dipole import aligned_force, aligned_heading, equilibrium_distance
@@ -254,10 +255,29 @@ def test_watchdog_fires_after_its_delay_and_clears() -> None:
     assert dog.update(0.4, 3.0, 4.0) is None and dog.update(0.56, 3.0, 4.0) is None
 
 
+def test_a_way_that_dips_no_lower_than_holding_still_raises_w(hover, predictor) -> None:
+    """The rule's exception from a rebased basis: a way that dips below where it starts still
+    raises w when holding the current target from there would dip as low (its end above
+    ``w_hold``); lower than both, it does not."""
+    basis, centre = hover
+    way = predict_path(predictor.controller, basis.q_rad, centre, centre, DOWN)
+
+    def dipping(w_end: float, w_min: float):
+        return replace(way, w=w_end, w_start=10.0, w_min_along=w_min)
+
+    w_hold = 11.0
+    assert raises_w(dipping(12.0, 9.9), w_hold)  # within the 2 % tolerance of its start
+    assert not raises_w(dipping(12.0, 8.0), w_hold)  # dips 20 % below its start ...
+    assert raises_w(dipping(12.0, 8.0), w_hold, w_still_min=8.0)  # ... as holding still would
+    assert not raises_w(dipping(12.0, 7.0), w_hold, w_still_min=8.0)  # lower than that
+    assert not raises_w(dipping(10.5, 9.9), w_hold, w_still_min=8.0)  # its end is not higher
+
+
 def test_the_basis_is_the_real_arm_once_it_has_left_the_prediction() -> None:
     """Near the hover the arm follows its prediction (basis = prediction); once it has left
     it by more than ``rebase_rad`` (here set to 0: any noise), the next motion is predicted
-    from the real joints and the capsule's estimate, with the same ``w_hold``."""
+    from the real joints and the capsule's estimate, and so is holding the current target
+    (``w_hold`` and ``w_still_min``: a motion is compared with holding still from there)."""
     from dataclasses import replace
 
     from sim.simulation import Simulation
@@ -270,11 +290,19 @@ def test_the_basis_is_the_real_arm_once_it_has_left_the_prediction() -> None:
     deviation = float(np.abs(sim.servo.q_rad - predicted.q_rad).max())
     assert 0.0 < deviation <= sim.config.gate.rebase_rad
     np.testing.assert_array_equal(basis.q_rad, predicted.q_rad)
-    sim.reconfigure(gate=replace(sim.config.gate, rebase_rad=0.0))
+    sim.reconfigure(gate=replace(sim.config.gate, rebase_rad=0.0))  # re-predicted from here
+    sim.step_control()  # ... and left by a tick's noise
     real = sim.gate_basis()
     np.testing.assert_array_equal(real.q_rad, sim.servo.q_rad)
     np.testing.assert_array_equal(real.capsule_m, sim.ekf.position_m)
-    assert real.w_hold == sim.gate_basis().w_hold == sim.w_hold
+    # Holding still from there: the current target's way from the real arm, predicted anew.
+    still = sim.predictor.predict(
+        sim.config.gate, sim.servo.q_rad, sim.ekf.position_m, sim.target_position_m,
+        sim.target_heading,
+    )  # fmt: skip
+    assert (real.w_hold, real.w_still_min) == (still.w, still.w_min_along)
+    assert real.w_hold == pytest.approx(sim.w_hold, rel=0.02)  # near the plan's, not its
+    assert math.isinf(predicted.w_still_min)  # on the prediction's own way: no new prediction
 
 
 def test_the_way_sampling_is_numpys_linspace() -> None:

@@ -104,6 +104,27 @@ def backend(tmp_path: Path, *args: str, port: int | None = None) -> Iterator[Bac
         assert code in (0, -signal.SIGKILL, None), f"backend exit {code}:\n{proc.log()}"
 
 
+def watch_replay(
+    path: Path, tmp_path: Path, n_states: int, n_events: int, timeout_s: float = 60.0
+) -> tuple[list[tuple[float, proto.State]], list[proto.Event]]:
+    """``python -m server --replay path`` watched by a client until it has seen ``n_states``
+    states and ``n_events`` events and the replay has ended; what the client saw (states with
+    their arrival times). The replay refuses commands (``replaying``): checked on the way."""
+    port = free_port()
+    with Client(port, "reviewer", token=False) as viewer:
+        replay = BackendProcess(port, ["--replay", str(path)], tmp_path / "replay.log").start()
+        try:
+            wait_for(lambda: viewer.states, "the replay's first state", 30.0)
+            reply = viewer.ask("lease", {"client": "reviewer", "action": "take"})
+            assert not reply.accepted and reply.code == proto.RejectCode.REPLAYING
+            wait_for(lambda: len(viewer.states) >= n_states, "every replayed state", timeout_s)
+            wait_for(lambda: len(viewer.events) >= n_events, "every replayed event", 5.0)
+            assert replay.proc.wait(10.0) == 0, replay.log()
+        finally:
+            replay.stop()
+        return list(viewer.states), list(viewer.events)
+
+
 class Client:
     """A console stand-in: a Zenoh session, a liveliness token, state and event subscribers."""
 

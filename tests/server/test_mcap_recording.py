@@ -17,7 +17,7 @@ from server import protocol as proto
 from server.foxglove_io.mcap_file import FLUSH_INTERVAL_S, read_mcap_recording
 from server.recorder import read_recording
 from server.zenoh_config import client_config
-from tests.server.harness import BackendProcess, Client, backend, free_port, wait_for
+from tests.server.harness import Client, backend, free_port, wait_for, watch_replay
 from tests.server.mcap_reading import read, world_pose
 
 pytestmark = pytest.mark.timeout(300)
@@ -207,24 +207,13 @@ def test_commands_events_and_replay_of_an_mcap_recording(tmp_path: Path) -> None
     assert len(states) > 200 and [s.seq for s in states] == sorted(s.seq for s in states)
     span = items[-1].wall_s - items[0].wall_s
 
-    port = free_port()
-    with Client(port, "reviewer", token=False) as viewer:
-        replay = BackendProcess(port, ["--replay", str(path)], tmp_path / "replay.log").start()
-        try:
-            wait_for(lambda: viewer.states, "the replay's first state", 30.0)
-            reply = viewer.ask("lease", {"client": "reviewer", "action": "take"})
-            assert not reply.accepted and reply.code == proto.RejectCode.REPLAYING
-            wait_for(lambda: len(viewer.states) >= len(states), "every replayed state", 60.0)
-            wait_for(lambda: len(viewer.events) >= len(events), "every replayed event", 5.0)
-            assert replay.proc.wait(10.0) == 0, replay.log()
-        finally:
-            replay.stop()
-        assert [s for _, s in viewer.states] == states  # sample by sample
-        assert [e for e in viewer.events if e.client == "recorded"] == [
-            e for e in events if e.client == "recorded"
-        ]
-        played = viewer.states[-1][0] - viewer.states[0][0]
-        assert played == pytest.approx(span, rel=0.2)
+    seen, seen_events = watch_replay(path, tmp_path, len(states), len(events))
+    assert [s for _, s in seen] == states  # sample by sample
+    assert [e for e in seen_events if e.client == "recorded"] == [
+        e for e in events if e.client == "recorded"
+    ]
+    played = seen[-1][0] - seen[0][0]
+    assert played == pytest.approx(span, rel=0.2)
 
 
 def test_a_killed_backend_leaves_an_mcap_readable_to_its_last_flush(tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ import pytest
 
 from server import protocol as proto
 from server.recorder import Recorder, RecordingError, paced, read_recording
-from tests.server.harness import BackendProcess, Client, backend, free_port, wait_for
+from tests.server.harness import Client, backend, watch_replay
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -97,23 +97,11 @@ def test_record_then_replay_round_trip(tmp_path: Path) -> None:
     state_walls = [i.wall_s for i in items if i.key == proto.KEY_STATE]
     span = state_walls[-1] - state_walls[0]
 
-    port = free_port()
-    with Client(port, "reviewer", token=False) as viewer:
-        replay = BackendProcess(port, ["--replay", str(path)], tmp_path / "replay.log").start()
-        try:
-            wait_for(lambda: viewer.states, "the replay's first state", 30.0)
-            # Commands are refused during a replay.
-            reply = viewer.ask("lease", {"client": "reviewer", "action": "take"})
-            assert not reply.accepted and reply.code == proto.RejectCode.REPLAYING
-            wait_for(lambda: len(viewer.states) >= len(states), "every replayed state", 30.0)
-            wait_for(lambda: len(viewer.events) >= len(events), "every replayed event", 5.0)
-            assert replay.proc.wait(10.0) == 0, replay.log()
-        finally:
-            replay.stop()
-        got = [s for _, s in viewer.states]
-        assert got == states
-        assert list(viewer.events) == events
-        # Paced, not dumped: never faster than the recording (its exact pace is
-        # test_paced_keeps_the_recorded_gaps'; a busy machine may only make it slower).
-        played = viewer.states[-1][0] - viewer.states[0][0]
-        assert played >= span - 0.25
+    # Commands are refused during a replay (watch_replay checks it).
+    seen, seen_events = watch_replay(path, tmp_path, len(states), len(events))
+    assert [s for _, s in seen] == states
+    assert seen_events == events
+    # Paced, not dumped: never faster than the recording (its exact pace is
+    # test_paced_keeps_the_recorded_gaps'; a busy machine may only make it slower).
+    played = seen[-1][0] - seen[0][0]
+    assert played >= span - 0.25
