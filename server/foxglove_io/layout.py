@@ -46,25 +46,17 @@ def layout() -> fl.Layout:
             )
         ),
     )
-    w_plot = fl.PlotPanel(
-        title="w and its threshold",
-        config=fl.PlotConfig(
-            paths=[
-                fl.PlotSeries(value=f"{TOPIC_METRICS}.w", label="w"),
-                fl.PlotSeries(value=f"{TOPIC_METRICS}.w_threshold", label="threshold"),
-                fl.PlotSeries(value=f"{TOPIC_METRICS}.w_hold", label="w at the target"),
-            ]
-        ),
+    w_plot = _metrics_plot(
+        "w and its threshold",
+        {"w": "w", "w_threshold": "threshold", "w_hold": "w at the target"},
     )
-    error_plot = fl.PlotPanel(
-        title="tracking error [m], heading error [rad]",
-        config=fl.PlotConfig(
-            paths=[
-                fl.PlotSeries(value=f"{TOPIC_METRICS}.tracking_error_m", label="position [m]"),
-                fl.PlotSeries(value=f"{TOPIC_METRICS}.heading_error_rad", label="heading [rad]"),
-                fl.PlotSeries(value=f"{TOPIC_METRICS}.estimate_error_m", label="estimate [m]"),
-            ]
-        ),
+    error_plot = _metrics_plot(
+        "tracking error [m], heading error [rad]",
+        {
+            "tracking_error_m": "position [m]",
+            "heading_error_rad": "heading [rad]",
+            "estimate_error_m": "estimate [m]",
+        },
     )
     events = fl.LogPanel(title="events", config=fl.LogConfig(topic_to_render=TOPIC_LOG))
     left = fl.SplitContainer(
@@ -93,6 +85,12 @@ def layout() -> fl.Layout:
 def layout_json() -> str:
     """The layout as the file holds it (indented, one trailing newline)."""
     return json.dumps(json.loads(layout().to_json()), indent=2) + "\n"
+
+
+def _metrics_plot(title: str, series: dict[str, str]) -> fl.PlotPanel:
+    """A plot of fields of the metrics topic (field name → label)."""
+    paths = [fl.PlotSeries(value=f"{TOPIC_METRICS}.{k}", label=v) for k, v in series.items()]
+    return fl.PlotPanel(title=title, config=fl.PlotConfig(paths=paths))
 
 
 def main(argv: list[str] | None = None) -> int:

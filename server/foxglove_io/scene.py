@@ -91,35 +91,15 @@ def static_scene(organ: OrganMesh | None, params: Params, ns: int) -> SceneUpdat
                 triangles=[organ.primitive(organ.indices, _ORGAN_RGBA)],
             )
         )
-    capsule = SceneEntity(
-        timestamp=stamp,
-        frame_id=FRAME_CAPSULE,
-        id=CAPSULE_ID,
-        frame_locked=True,
-        cylinders=[
-            CylinderPrimitive(
-                pose=_IDENTITY_POSE,
-                size=Vector3(x=cap.diameter_m, y=cap.diameter_m, z=cap.length_m),
-                bottom_scale=1.0,
-                top_scale=1.0,
-                color=_color((0.95, 0.85, 0.3, 1.0)),
-            )
-        ],
-    )
-    magnet = SceneEntity(
-        timestamp=stamp,
-        frame_id=FRAME_MAGNET,
-        id=MAGNET_ID,
-        frame_locked=True,
-        cylinders=[
-            CylinderPrimitive(
-                pose=_IDENTITY_POSE,
-                size=Vector3(x=act.diameter_m, y=act.diameter_m, z=act.height_m),
-                bottom_scale=1.0,
-                top_scale=1.0,
-                color=_color((0.6, 0.6, 0.65, 1.0)),
-            )
-        ],
+    capsule = _body(stamp, FRAME_CAPSULE, CAPSULE_ID, cap.diameter_m, cap.length_m,
+                    (0.95, 0.85, 0.3, 1.0))  # fmt: skip
+    magnet = _body(
+        stamp,
+        FRAME_MAGNET,
+        MAGNET_ID,
+        act.diameter_m,
+        act.height_m,
+        (0.6, 0.6, 0.65, 1.0),
         arrows=[  # the dipole, south to north along the magnet frame's z axis
             ArrowPrimitive(
                 pose=Pose(
@@ -135,6 +115,34 @@ def static_scene(organ: OrganMesh | None, params: Params, ns: int) -> SceneUpdat
         ],
     )
     return SceneUpdate(entities=[*entities, capsule, magnet])
+
+
+def _body(
+    stamp,
+    frame_id: str,
+    entity_id: str,
+    diameter_m: float,
+    length_m: float,
+    rgba: tuple[float, float, float, float],
+    **more,
+) -> SceneEntity:
+    """A body drawn as a cylinder along its own frame's z axis (``more``: other primitives)."""
+    return SceneEntity(
+        timestamp=stamp,
+        frame_id=frame_id,
+        id=entity_id,
+        frame_locked=True,
+        cylinders=[
+            CylinderPrimitive(
+                pose=_IDENTITY_POSE,
+                size=Vector3(x=diameter_m, y=diameter_m, z=length_m),
+                bottom_scale=1.0,
+                top_scale=1.0,
+                color=_color(rgba),
+            )
+        ],
+        **more,
+    )
 
 
 def field_lines(state: proto.State, dipole_moment_a_m2: float, ns: int) -> SceneUpdate:
