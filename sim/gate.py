@@ -160,8 +160,8 @@ class GateBasis:
     """What a new motion is judged from: the current target's prediction, now; or, when the
     real arm has left that prediction by more than :attr:`GateLimits.rebase_rad`, the real
     joints and the capsule's estimate (the way is then predicted from where the arm is, and so
-    is holding the current target: ``w_hold`` and ``w_still_min`` come from that prediction,
-    so that a motion is compared with holding still from the same start).
+    is the way of holding the current target, for ``w_still_min``; ``w_hold`` stays the current
+    target's predicted w).
 
     Attributes:
         q_rad: The predicted joints now (on the current target's predicted way) [rad].

@@ -286,21 +286,21 @@ class Simulation:
         basis = self._hold.basis(self._t)
         q = self.servo.q_rad
         if float(np.abs(q - basis.q_rad).max()) > self.config.gate.rebase_rad:
-            return self._rebased_basis(q)
+            return self._rebased_basis(q, basis.w_hold)
         return basis
 
-    def _rebased_basis(self, q: np.ndarray) -> GateBasis:
-        """The basis from the real arm and the capsule's estimate, with holding the current
-        target predicted from there (:class:`GateBasis`); once per tick and target, however
-        many motions the tick judges."""
+    def _rebased_basis(self, q: np.ndarray, w_hold: float) -> GateBasis:
+        """The basis from the real arm and the capsule's estimate, with the way of holding the
+        current target from there (its smallest w: :attr:`GateBasis.w_still_min`); predicted
+        once per tick and target, however many motions the tick judges."""
         capsule = self.ekf.position_m
         key = (self._t, q.tobytes(), capsule.tobytes(), self.target_position_m.tobytes(),
-               self.target_heading.tobytes(), id(self._hold))  # fmt: skip
+               self.target_heading.tobytes(), w_hold)  # fmt: skip
         if self._rebased is None or self._rebased[0] != key:
             still = self.predictor.predict(
                 self.config.gate, q, capsule, self.target_position_m, self.target_heading
             )
-            basis = GateBasis(q.copy(), capsule.copy(), still.w, still.w_min_along)
+            basis = GateBasis(q.copy(), capsule.copy(), w_hold, still.w_min_along)
             self._rebased = (key, basis)
         return self._rebased[1]
 

@@ -276,8 +276,8 @@ def test_a_way_that_dips_no_lower_than_holding_still_raises_w(hover, predictor) 
 def test_the_basis_is_the_real_arm_once_it_has_left_the_prediction() -> None:
     """Near the hover the arm follows its prediction (basis = prediction); once it has left
     it by more than ``rebase_rad`` (here set to 0: any noise), the next motion is predicted
-    from the real joints and the capsule's estimate, and so is holding the current target
-    (``w_hold`` and ``w_still_min``: a motion is compared with holding still from there)."""
+    from the real joints and the capsule's estimate, with the same ``w_hold``, and so is the
+    way of holding the current target (``w_still_min``: a motion is compared with it)."""
     from dataclasses import replace
 
     from sim.simulation import Simulation
@@ -300,8 +300,8 @@ def test_the_basis_is_the_real_arm_once_it_has_left_the_prediction() -> None:
         sim.config.gate, sim.servo.q_rad, sim.ekf.position_m, sim.target_position_m,
         sim.target_heading,
     )  # fmt: skip
-    assert (real.w_hold, real.w_still_min) == (still.w, still.w_min_along)
-    assert real.w_hold == pytest.approx(sim.w_hold, rel=0.02)  # near the plan's, not its
+    assert real.w_hold == sim.gate_basis().w_hold == sim.w_hold
+    assert real.w_still_min == still.w_min_along
     assert math.isinf(predicted.w_still_min)  # on the prediction's own way: no new prediction
 
 

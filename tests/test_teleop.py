@@ -91,13 +91,13 @@ def test_into_the_w_boundary_at_45_degrees_the_target_slides_and_nothing_crosses
     (Projected on the whole 5-D gradient, whose heading part dominates, ≈ 35 % got through.)"""
     result = w_boundary_run(periods=150)
     assert result.normal_fraction <= 0.01
-    # Seeds 0–19 (AMD EPYC): limited 95–108 periods, travelled 36–39 mm, tangential 0.93–1.0
+    # Seeds 0–19 (AMD EPYC): limited 96–108 periods, travelled 35–39 mm, tangential 0.93–1.0
     # (0.51–0.78 before a motion was compared with holding still from the real arm: the
     # periods the fixture held were those where even holding still dipped on its way); the
     # other bounds are 2× the worst, the tangential one the claim itself (1.5× under the worst).
     assert result.limited_periods >= 47
     assert result.tangential_ratio >= 0.6
-    assert result.travelled_m > 0.018
+    assert result.travelled_m > 0.017
 
 
 def test_straight_into_the_w_boundary_the_target_holds_and_the_heading_does_not_turn() -> None:
