@@ -12,7 +12,7 @@ from app.bus import Bus, CommandResult, ConnectionStatus
 from server import protocol as proto
 from server.zenoh_config import client_config
 from tests.app.fake_backend import FakeBackend
-from tests.server.harness import BackendProcess
+from tests.server.harness import READY_TIMEOUT_S, BackendProcess
 from tests.server.test_zenoh_config import free_port, wait_for
 
 
@@ -109,7 +109,7 @@ def test_a_starting_backend_is_shown_as_starting_then_connected(
     seen: list[ConnectionStatus] = []
     backend = BackendProcess(port, [], tmp_path / "backend.log").start()
     try:
-        deadline = time.monotonic() + 90.0
+        deadline = time.monotonic() + READY_TIMEOUT_S  # a hang detector
         while bus.status is not ConnectionStatus.CONNECTED and time.monotonic() < deadline:
             if not seen or seen[-1] is not bus.status:
                 seen.append(bus.status)

@@ -103,10 +103,13 @@ def test_an_axis_drives_the_target_and_releasing_enable_stops_it(rig: Rig) -> No
     assert state.teleop is not None and state.teleop.active
     driving = [t for t in rig.node.sent if not t.is_zero]
     assert driving and all(t.linear[1] > 0 and t.linear[0] == t.linear[2] == 0 for t in driving)
-    # Refreshed at the mapping's rate while driving (20 Hz: 9 to 11 in half a second).
-    n0 = len(rig.node.sent)
-    rig.pump(0.5)
-    assert 8 <= len(rig.node.sent) - n0 <= 12, len(rig.node.sent) - n0
+    # Refreshed at the mapping's rate while driving (20 Hz: 9 to 11 in half a second), on the
+    # node's own schedule: half a second of polls at POLL_HZ on an injected clock, so that what
+    # is checked is the schedule, not how promptly a loaded machine runs the test's loop.
+    n0, t0 = len(rig.node.sent), time.monotonic()
+    for k in range(1, round(0.5 * POLL_HZ) + 1):
+        rig.node.poll(now_s=t0 + k / POLL_HZ)
+    assert 9 <= len(rig.node.sent) - n0 <= 11, len(rig.node.sent) - n0
 
     rig.pad.set_button(ENABLE, False)
     rig.node.poll()
