@@ -31,6 +31,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from server import protocol as proto
+from server.loop import Pacing
 from sim.params import load_params
 from sim.scene import Scene, scene_setup
 from sim.workspace import StomachWorkspace, TankWorkspace
@@ -158,7 +159,11 @@ def _event_t(c: Client, seq: int) -> float:
 
 def _check_stops(c: Client, states: list[proto.State], stops: list[Stop]) -> None:
     """After each stop the target changes no more than :data:`STOP_S` after the last twist
-    the backend received; the next twist is the end of the watch."""
+    the backend received, in simulated time, plus the loop's catch-up window: the dead-man
+    counts the wall (the operator's 0.3 s is timed on the wall in test_backend_twist.py), and
+    after a hiccup the paced loop runs up to ``Pacing.catch_up_s`` of ticks back to back, while
+    the last twist is still valid. The next twist is the end of the watch."""
+    bound_s = STOP_S + Pacing().catch_up_s
     twist_ts = sorted(e.t for e in c.events if e.client == c.id and e.command == "twist")
     for stop in stops:
         t_ref = _event_t(c, stop.seq)
@@ -168,7 +173,7 @@ def _check_stops(c: Client, states: list[proto.State], stops: list[Stop]) -> Non
         final = window[-1].target_position
         moving = [s.t for s in window if s.target_position != final]
         last_change = moving[-1] if moving else t_ref
-        assert last_change <= t_ref + STOP_S, (stop, t_ref, last_change)
+        assert last_change <= t_ref + bound_s, (stop, t_ref, last_change)
 
 
 def _check_samples(op: Op, states: list[proto.State]) -> None:
