@@ -128,6 +128,26 @@ def go_home(c: Client) -> None:
     c.wait_state(levitating, 30.0)
 
 
+def reset_home(c: Client) -> None:
+    """Reset, and wait until the capsule hovers at home on the gated way the reset planned.
+
+    The way goes in legs when the capsule is far; a leg the gate refuses on the way ends the
+    route where it is (an event says why), and the operator resets again from there, as here,
+    up to three times.
+    """
+    assert c.cmd("reset").accepted
+    c.wait_state(lambda s: not s.estop)
+    for attempt in range(3):
+        try:
+            c.wait_state(lambda s: s.target_position == pytest.approx(HOME), 40.0)
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
+            assert c.cmd("reset").accepted
+    c.wait_state(levitating, 30.0)
+
+
 def test_position_jog_moves_the_target_by_its_delta_in_world_and_capsule_frames(op: Client) -> None:
     before = op.latest().target_position
     reply = op.jog("position", (0.002, 0.0, 0.0))
@@ -196,7 +216,14 @@ def test_a_finished_preset_stops_itself_and_jogs_work_again(op: Client) -> None:
     op.wait_state(lambda s: s.preset == "heading")
     op.wait_state(lambda s: s.preset is None, 60.0)
     op.wait_state(levitating, 30.0)
-    go_home(op)
+    before = op.latest().target_position
+    up = op.jog("position", (0.0, 0.0, 0.001))
+    assert up.accepted, up
+    op.wait_state(lambda s: s.target_position[2] == pytest.approx(before[2] + 0.001, abs=1e-9))
+    # The preset ends tilted near the wrist's singularity: a straight target home may be
+    # refused there (the way dips under the threshold), so the test goes home as an operator
+    # would, on reset's gated way.
+    reset_home(op)
 
 
 def test_estop_freezes_the_arm_until_reset(op: Client) -> None:
@@ -215,21 +242,8 @@ def test_estop_freezes_the_arm_until_reset(op: Client) -> None:
     # Reset: only the holder; the e-stop clears and the capsule goes home.
     other = op.ask("reset", {"client": "bystander", "seq": 78})
     assert not other.accepted and other.code == C.NOT_LEASE_HOLDER
-    assert op.cmd("reset").accepted
-    op.wait_state(lambda s: not s.estop)
-    # Home on the gated way the reset planned (in legs when the capsule drifted far). A leg
-    # the gate refuses on the way ends the route where it is (an event says why): the
-    # operator resets again from there, as here, up to three times.
-    for attempt in range(3):
-        try:
-            op.wait_state(lambda s: s.target_position == pytest.approx(HOME), 40.0)
-            break
-        except AssertionError:
-            if attempt == 2:
-                raise
-            assert op.cmd("reset").accepted
+    reset_home(op)
     assert op.jog("position", (0.0, 0.0, 0.0)).accepted
-    op.wait_state(levitating, 30.0)
 
 
 def test_config_changes_show_in_state_and_bad_values_are_refused(op: Client) -> None:
