@@ -280,12 +280,16 @@ class Simulation:
         """The predicted w of the current target's holding configuration (the gate's basis)."""
         return self._hold.w_hold
 
-    def gate_basis(self) -> GateBasis:
+    def gate_basis(self, hold_still: bool = True) -> GateBasis:
         """What a motion judged now starts from: the current target's prediction, now, or the
-        real arm and the capsule's estimate when the arm has left it (:class:`GateBasis`)."""
+        real arm and the capsule's estimate when the arm has left it (:class:`GateBasis`).
+        ``hold_still`` False: the caller uses only where the way starts (a re-prediction of
+        the target), so the rebased way of holding still is not predicted."""
         basis = self._hold.basis(self._t)
         q = self.servo.q_rad
         if float(np.abs(q - basis.q_rad).max()) > self.config.gate.rebase_rad:
+            if not hold_still:
+                return GateBasis(q.copy(), self.ekf.position_m.copy(), basis.w_hold)
             return self._rebased_basis(q, basis.w_hold)
         return basis
 
@@ -383,7 +387,7 @@ class Simulation:
     def _rehold(self) -> None:
         """Predict the current target again from where its prediction is now (settings
         changed: the controller's way there and its end may differ)."""
-        b = self.gate_basis()
+        b = self.gate_basis(hold_still=False)
         pred = self.predictor.predict(
             self.config.gate, b.q_rad, b.capsule_m, self.target_position_m, self.target_heading
         )
