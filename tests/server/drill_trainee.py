@@ -4,10 +4,13 @@ its speeds, and sends ``twist`` commands that move the target toward the drill's
 
 On the wall (the numbers drill: ``target_normal`` in state) it looks at the marker squarely:
 the lens :data:`sim.training.markers.VIEW_STANDOFF_M` out along the wall's normal, the heading
-against it, turned by what the camera shows (the true heading in state: heading is open loop);
-it goes there by way of the home hover it started from (the lumen's roomiest point), as a
-trainee backs out into the body before looking for the next number. It knows its capsule (the
-lens ahead of the centre, from the shipped parameters) and nothing of the simulation."""
+target (the console's crosshair) turned onto the marker. It steers the target, not the camera:
+turning by what the camera shows (the true heading; heading is open loop) integrates the
+capsule's lag into the target, which then swings far past it (in process on seed 0's markers:
+2 of 5 noise seeds passed that way, 5 of 5 steering the target). It goes there by way of the
+home hover it started from (the lumen's roomiest point), as a trainee backs out into the body
+before looking for the next number. It knows its capsule (the lens ahead of the centre, from
+the shipped parameters) and nothing of the simulation."""
 
 from __future__ import annotations
 
@@ -89,7 +92,7 @@ def drive_drill(
         linear = _toward(error, speed_m_s, dt, GAIN_PER_S)
         angular = [0.0, 0.0, 0.0]
         if heading is not None:
-            turn = np.cross(np.array(s.capsule_heading), heading)
+            turn = np.cross(np.array(s.target_heading), heading)
             angular = _toward(turn, turn_rad_s, dt, HEADING_GAIN_PER_S)
         c.cmd("twist", frame="world", linear=linear, angular=angular)
         time.sleep(proto.TWIST_REFRESH_S)

@@ -43,7 +43,8 @@ DRILL_SPEED = "4"
 #: The brisk numbers trainee's pace: it steers the view onto each marker and holds it there for
 #: the dwell, which takes more looks per simulated second than the compass's points. At 4× it
 #: passed on one quiet run (180 s of the 240) and failed at its limit on the next; at 2× it
-#: passed twice and found 3 of 8 once; in real time, as an operator drives, 8/8 in 141.9 s.
+#: passed twice and found 3 of 8 once (those runs steered by the camera's heading); in real
+#: time, as an operator drives, steering the heading target: 8/8 in 154.8 s.
 NUMBERS_SPEED = "1"
 
 
@@ -101,14 +102,10 @@ def test_the_same_trainee_slowed_down_fails_compass(tmp_path: Path) -> None:
 
 
 @TRAINEE_PACED
-@pytest.mark.xfail(
-    strict=False,
-    reason="the scripted trainee stalls on one marker in some runs (3/8 at 2×, 4/8 in real "
-    "time; 8/8 in others): issue 20's numbers check is not met reliably yet",
-)
 def test_a_scripted_trainee_completes_numbers_on_seed_0_within_its_limit(tmp_path: Path) -> None:
-    """Through the protocol only: each marker's place and wall normal from state, the view
-    steered by the camera's heading (seed 0: 150 s of the 240 in process, σ 0.5 mm)."""
+    """Through the protocol only: each marker's place and wall normal from state, the
+    heading target turned onto each marker (seed 0: 167 s of the 240 in process, 155 s
+    through this backend)."""
     db = tmp_path / "training.sqlite"
     with (
         drill_backend(tmp_path, db, drill="numbers", speed=NUMBERS_SPEED) as proc,
